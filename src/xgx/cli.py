@@ -1,0 +1,56 @@
+"""The `xgx` command: a thin dispatcher over subcommand modules.
+
+Each subcommand lives in the module that owns it and exposes `main(argv: list[str]) -> int`,
+which parses its own typed dataclass config with `tyro`. The table below maps a command path
+(e.g. `xgx bench trainer`) to that function; the longest matching prefix wins, so independent
+layers register their commands here without touching each other's code.
+"""
+
+from __future__ import annotations
+
+import importlib
+import os
+import sys
+from collections.abc import Callable, Sequence
+
+# command path -> (module, function, one-line help)
+COMMANDS: dict[tuple[str, ...], tuple[str, str, str]] = {
+    ("minigrid",): ("xgx.train_minigrid", "main", "train PPO / XGX on MiniGrid, evaluate, plot"),
+    ("bench", "trainer"): ("xgx.algo.bench", "main", "PPO trainer throughput on MiniGrid"),
+}
+
+
+def _usage() -> str:
+    width = max(len(" ".join(k)) for k in COMMANDS)
+    lines = ["usage: xgx COMMAND [ARGS] (xgx COMMAND --help for its options)", "", "commands:"]
+    for path, (_, _, text) in sorted(COMMANDS.items()):
+        lines.append(f"  {' '.join(path):<{width}}  {text}")
+    return "\n".join(lines)
+
+
+def resolve(argv: Sequence[str]) -> tuple[Callable[[list[str]], int], list[str]] | None:
+    """Find the command for `argv`: longest registered prefix; returns (function, rest)."""
+    for n in range(min(len(argv), max(len(k) for k in COMMANDS)), 0, -1):
+        key = tuple(argv[:n])
+        if key in COMMANDS:
+            module, func, _ = COMMANDS[key]
+            return getattr(importlib.import_module(module), func), list(argv[n:])
+    return None
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    args = list(sys.argv[1:] if argv is None else argv)
+    if not args or args[0] in ("-h", "--help", "help"):
+        print(_usage())
+        return 0
+    found = resolve(args)
+    if found is None:
+        print(f"xgx: unknown command {' '.join(args[:2])!r}\n\n{_usage()}", file=sys.stderr)
+        return 2
+    func, rest = found
+    return int(func(rest) or 0)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,1 @@
+"""Environments behind one observation contract: MiniGrid adapters and 3D ObjectNav."""

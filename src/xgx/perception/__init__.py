@@ -1,0 +1,1 @@
+"""f_semantic: goal segmentation for the phase switch and the exploit module."""

@@ -1,0 +1,1 @@
+"""Exploration networks: the recurrent actor-critic and its task encoders."""
