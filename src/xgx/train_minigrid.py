@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import csv
 import json
+import math
 import multiprocessing as mp
 import random
 import shutil
@@ -228,7 +229,7 @@ def train_run(
     policy = build_policy(cfg, num_actions)
     optimizer = torch.optim.Adam(policy.parameters(), lr=cfg.ppo.lr, eps=cfg.ppo.adam_eps)
     batch = cfg.num_envs * cfg.num_steps
-    num_updates = max(1, cfg.frames // batch)
+    num_updates = max(1, math.ceil(cfg.frames / batch))  # at least the budget
 
     update, frames = 0, 0
     curve: list[dict[str, float]] = []
