@@ -1,0 +1,67 @@
+"""Agents for `xgx eval --agent NAME`: a name -> factory table, imported lazily.
+
+An agent is any object with `reset()` (called at each episode start) and `act(obs) -> int`
+(a Habitat action id). A factory receives the environment, so privileged agents (experts,
+oracles) can read its state (`env.unwrapped.grid`, `.goal_field`, `.pose`), and the options
+given as `--agent-option KEY=VALUE`. To add an agent, add one line to `AGENTS`:
+`"name": "module.path:factory"`; the module is imported only when that agent is used.
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import Any, Protocol
+
+import numpy as np
+
+
+class Agent(Protocol):
+    def reset(self) -> None: ...
+
+    def act(self, obs: dict[str, np.ndarray]) -> int: ...
+
+
+AGENTS: dict[str, str] = {
+    "shortest_path": "xgx.agents.shortest_path:ShortestPathAgent",
+    "random": "xgx.agents.registry:RandomAgent",
+    "forward": "xgx.agents.registry:ForwardAgent",
+}
+
+
+class RandomAgent:
+    """Uniform over move/turn/look actions, STOP with probability `p_stop` (a floor baseline)."""
+
+    def __init__(self, env: Any, seed: int = 0, p_stop: float = 0.01) -> None:
+        self.rng = np.random.default_rng(seed)
+        self.p_stop = float(p_stop)
+
+    def reset(self) -> None:
+        pass
+
+    def act(self, obs: dict[str, np.ndarray]) -> int:
+        if self.rng.random() < self.p_stop:
+            return 0
+        return int(self.rng.integers(1, 6))
+
+
+class ForwardAgent:
+    """Always moves forward (a sanity baseline: never succeeds on purpose)."""
+
+    def __init__(self, env: Any) -> None:
+        pass
+
+    def reset(self) -> None:
+        pass
+
+    def act(self, obs: dict[str, np.ndarray]) -> int:
+        return 1
+
+
+def make_agent(name: str, env: Any, **options: Any) -> Agent:
+    """Build agent `name` for `env`; `options` go to its factory."""
+    if name not in AGENTS:
+        raise ValueError(f"unknown agent {name!r}; registered: {sorted(AGENTS)}")
+    module, attr = AGENTS[name].split(":")
+    factory = getattr(importlib.import_module(module), attr)
+    agent: Agent = factory(env, **options)
+    return agent

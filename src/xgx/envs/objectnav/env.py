@@ -1,0 +1,303 @@
+"""The 3D ObjectNav task on procedural houses, with Habitat's observation and action contract.
+
+Frames: world x east, y north, z up (metres); yaw counter-clockwise from +x (radians). The GPS
+sensor follows Habitat: the agent's displacement since the episode start expressed in the start
+frame as [forward, right] (metres); the compass is the heading change since the start (radians,
+positive = turned left, wrapped to [-pi, pi)).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from xgx.envs.objectnav import dataset as ds
+from xgx.envs.objectnav.house import CATEGORIES, CATEGORY_ID
+from xgx.envs.objectnav.navigation import (
+    ACTION_NAMES,
+    MOVE_FORWARD,
+    STOP,
+    Motion,
+    NavGrid,
+    Pose,
+    step_pose,
+    wrap_angle,
+)
+from xgx.envs.objectnav.render import Camera, Frame, HouseRenderer, camera_preset
+from xgx.envs.objectnav.scene import Scene, load_scene
+from xgx.eval import metrics
+
+SUCCESS_DISTANCE_M = 0.1
+MAX_STEPS = 500
+GPS_LIMIT_M = 100.0  # houses are at most ~20 m across
+
+
+@dataclass(frozen=True)
+class StepRecord:
+    """What the environment remembers of each pose (for coverage and trajectories)."""
+
+    x_m: float
+    y_m: float
+    yaw_rad: float
+
+
+class ObjectNavEnv(gym.Env):
+    """Find an instance of an object category in a procedurally generated house.
+
+    ## Description
+    The agent (a cylinder of radius 0.18 m with an RGB-D camera at 0.88 m) starts somewhere in a
+    house generated from the episode's scene seed and must call STOP within 0.1 m (geodesic) of
+    a view point of the goal category: a navigable cell within 1.0 m of an instance. Episodes
+    come from a Habitat-style dataset (`xgx.envs.objectnav.dataset`).
+
+    ## Action Space
+    `Discrete(6)`: 0 stop, 1 move_forward (0.25 m), 2 turn_left (30 deg), 3 turn_right (30 deg),
+    4 look_up (30 deg), 5 look_down (30 deg). A forward move into an obstacle leaves the agent in
+    place (`sliding=True` slides along it instead).
+
+    ## Observation Space
+    `Dict`: `rgb` uint8 [H, W, 3]; `depth` float32 [H, W, 1] metric z-depth (0 = invalid or
+    outside [min, max]); `semantic` int32 [H, W] category id 0..5 or -1; `objectgoal` int64 [1];
+    `gps` float32 [2] ([forward, right] in the start frame, metres); `compass` float32 [1]
+    (radians, positive left). Camera intrinsics, height and tilt: `env.unwrapped.camera`.
+
+    ## Rewards
+    1 when the episode ends in success, else 0.
+
+    ## Termination
+    `terminated` when the agent calls STOP; `truncated` after `max_steps` (500) steps.
+    `info["metrics"]` at the end holds success, spl, soft_spl, distance_to_goal, coverage, ...
+
+    ## Privileged state (experts, oracles, tests)
+    `env.unwrapped.scene` (house + navigation grid), `.grid`, `.goal_field` (geodesic distance in
+    metres to the goal's view points, per grid cell), `.pose` (a `Pose`), `.episode`,
+    `.distance_to_goal()`, `.motion`.
+
+    ## Registered ids
+    `xgx/ObjectNav-v0`
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 8}
+
+    def __init__(
+        self,
+        split: str = "val",
+        dataset_path: str | None = None,
+        episodes: list[ds.Episode] | None = None,
+        camera: str | Camera = "paper",
+        max_steps: int = MAX_STEPS,
+        sliding: bool = False,
+        success_distance_m: float = SUCCESS_DISTANCE_M,
+        episode_order: str = "sequential",
+        compute_coverage: bool = True,
+        render_mode: str | None = None,
+    ) -> None:
+        if episodes is None:
+            path = dataset_path if dataset_path is not None else str(ds.default_split(split))
+            episodes = ds.load(path)
+            self.dataset_path: str | None = path
+        else:
+            self.dataset_path = dataset_path
+        if not episodes:
+            raise ValueError("ObjectNavEnv needs at least one episode")
+        if episode_order not in ("sequential", "random"):
+            raise ValueError(
+                f"episode_order must be 'sequential' or 'random', got {episode_order!r}"
+            )
+        self.episodes = list(episodes)
+        self.camera = camera_preset(camera) if isinstance(camera, str) else camera
+        self.motion = Motion(sliding=sliding)
+        self.max_steps = max_steps
+        self.success_distance_m = success_distance_m
+        self.episode_order = episode_order
+        self.compute_coverage = compute_coverage
+        self.render_mode = render_mode
+        h, w = self.camera.height, self.camera.width
+        self.action_space = gym.spaces.Discrete(len(ACTION_NAMES))
+        self.observation_space = gym.spaces.Dict(
+            {
+                "rgb": gym.spaces.Box(0, 255, (h, w, 3), np.uint8),
+                "depth": gym.spaces.Box(0.0, self.camera.max_depth_m, (h, w, 1), np.float32),
+                "semantic": gym.spaces.Box(-1, len(CATEGORIES) - 1, (h, w), np.int32),
+                "objectgoal": gym.spaces.Box(0, len(CATEGORIES) - 1, (1,), np.int64),
+                "gps": gym.spaces.Box(-GPS_LIMIT_M, GPS_LIMIT_M, (2,), np.float32),
+                "compass": gym.spaces.Box(-np.pi, np.pi, (1,), np.float32),
+            }
+        )
+        self._renderer: HouseRenderer | None = None
+        self._cursor = 0
+        self._occluders: dict[int, np.ndarray] = {}
+        self.scene: Scene | None = None
+        self.episode: ds.Episode | None = None
+        self._frame: Frame | None = None
+
+    # -- privileged accessors ------------------------------------------------------------------
+
+    @property
+    def grid(self) -> NavGrid:
+        assert self.scene is not None, "call reset() first"
+        return self.scene.grid
+
+    def distance_to_goal(self) -> float:
+        """Geodesic distance (m) from the agent to the nearest goal view point."""
+        return self.grid.sample(self.goal_field, self.pose.x_m, self.pose.y_m)
+
+    # -- gymnasium API -------------------------------------------------------------------------
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+        super().reset(seed=seed)
+        if seed is not None:
+            self._cursor = 0
+        episode = self._next_episode(options or {})
+        if episode.object_category not in CATEGORY_ID:
+            raise ValueError(
+                f"episode {episode.episode_id}: unknown object category {episode.object_category!r}; expected one of {CATEGORIES}"
+            )
+        scene = load_scene(episode.scene_seed)
+        if self._renderer is None:
+            self._renderer = HouseRenderer(self.camera)
+        if self.scene is not scene:
+            self._renderer.set_house(scene.house)
+        self.scene, self.episode = scene, episode
+        x, y, _ = episode.start_position
+        if not scene.grid.is_navigable(x, y):
+            raise ValueError(
+                f"episode {episode.episode_id}: start position ({x:.3f}, {y:.3f}) is not navigable in "
+                f"{scene.house.scene_id} (inside an obstacle or outside the house)"
+            )
+        self.goal_field = scene.goal_field(episode.object_category)
+        self.pose = Pose(x, y, wrap_angle(episode.start_yaw_rad), self.camera.tilt_rad)
+        self.start_pose = self.pose
+        self.start_distance_m = self.distance_to_goal()
+        self.steps = 0
+        self.collisions = 0
+        self.path_length_m = 0.0
+        self.trajectory = [StepRecord(x, y, self.pose.yaw_rad)]
+        self._done = False
+        return self._observe(), {
+            "distance_to_goal": self.start_distance_m,
+            "episode_id": episode.episode_id,
+        }
+
+    def step(self, action: int) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
+        if self.episode is None or self._done:
+            raise RuntimeError("step() called before reset() or after the episode ended")
+        action = int(action)
+        if not 0 <= action < len(ACTION_NAMES):
+            raise ValueError(
+                f"unknown action {action!r}; expected 0..5 ({', '.join(ACTION_NAMES)})"
+            )
+        self.steps += 1
+        collided = False
+        if action != STOP:
+            before = self.pose
+            self.pose, collided = step_pose(self.grid, self.pose, action, self.motion)
+            self.collisions += int(collided)
+            if action == MOVE_FORWARD:
+                self.path_length_m += math.hypot(
+                    self.pose.x_m - before.x_m, self.pose.y_m - before.y_m
+                )
+            self.trajectory.append(StepRecord(self.pose.x_m, self.pose.y_m, self.pose.yaw_rad))
+        distance = self.distance_to_goal()
+        terminated = action == STOP
+        truncated = not terminated and self.steps >= self.max_steps
+        success = terminated and distance <= self.success_distance_m
+        info: dict[str, Any] = {"distance_to_goal": distance, "collided": collided}
+        if terminated or truncated:
+            self._done = True
+            info["metrics"] = self.episode_metrics(success, distance)
+        return self._observe(), 1.0 if success else 0.0, terminated, truncated, info
+
+    def render(self) -> np.ndarray | None:
+        if self.render_mode == "rgb_array" and self._frame is not None:
+            return self._frame.rgb
+        return None
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+    # -- internals -----------------------------------------------------------------------------
+
+    def _next_episode(self, options: dict[str, Any]) -> ds.Episode:
+        if "episode" in options:
+            return options["episode"]
+        if "episode_id" in options:
+            for ep in self.episodes:
+                if ep.episode_id == str(options["episode_id"]):
+                    return ep
+            raise KeyError(f"no episode with id {options['episode_id']!r}")
+        if "episode_index" in options:
+            return self.episodes[int(options["episode_index"])]
+        if self.episode_order == "random":
+            return self.episodes[int(self.np_random.integers(len(self.episodes)))]
+        ep = self.episodes[self._cursor % len(self.episodes)]
+        self._cursor += 1
+        return ep
+
+    def _observe(self) -> dict[str, np.ndarray]:
+        assert self._renderer is not None and self.episode is not None
+        p, s = self.pose, self.start_pose
+        frame = self._renderer.render(p.x_m, p.y_m, p.yaw_rad, p.tilt_rad)
+        self._frame = frame
+        dx, dy = p.x_m - s.x_m, p.y_m - s.y_m
+        c, si = math.cos(s.yaw_rad), math.sin(s.yaw_rad)
+        return {
+            "rgb": frame.rgb,
+            "depth": frame.depth_m[..., None],
+            "semantic": frame.semantic,
+            "objectgoal": np.array([self.episode.category_id], np.int64),
+            "gps": np.array([dx * c + dy * si, dx * si - dy * c], np.float32),
+            "compass": np.array([wrap_angle(p.yaw_rad - s.yaw_rad)], np.float32),
+        }
+
+    def occluders(self) -> np.ndarray:
+        """bool (ny, nx): cells under walls or furniture taller than the camera (block the view)."""
+        scene = self.scene
+        assert scene is not None
+        key = scene.house.seed
+        if key not in self._occluders:
+            occ = np.zeros(scene.grid.shape, bool)
+            rects = scene.house.wall_rects() + [
+                o.footprint
+                for o in scene.house.objects
+                if o.obstacle and o.height_m > self.camera.height_m
+            ]
+            for rect in rects:
+                occ |= scene.grid.cells_near(rect, 0.0)
+            self._occluders = {key: occ}
+        return self._occluders[key]
+
+    def coverage_of(self, poses: list[tuple[float, float, float]]) -> float:
+        """%Cov (fraction) of a list of (x, y, yaw) poses in the current scene."""
+        g = self.grid
+        return metrics.coverage(
+            g.navigable, self.occluders(), g.origin_xy, g.cell_size_m, poses, self.camera.hfov_rad
+        )
+
+    def episode_metrics(self, success: bool, distance: float) -> dict[str, Any]:
+        assert self.episode is not None
+        geo = self.start_distance_m
+        out: dict[str, Any] = {
+            "episode_id": self.episode.episode_id,
+            "scene_id": self.episode.scene_id,
+            "object_category": self.episode.object_category,
+            "success": float(success),
+            "spl": metrics.spl(success, geo, self.path_length_m),
+            "soft_spl": metrics.soft_spl(distance, geo, self.path_length_m),
+            "distance_to_goal": distance,
+            "geodesic_distance": geo,
+            "path_length": self.path_length_m,
+            "num_steps": self.steps,
+            "collisions": self.collisions,
+        }
+        if self.compute_coverage:
+            out["coverage"] = self.coverage_of([(r.x_m, r.y_m, r.yaw_rad) for r in self.trajectory])
+        return out

@@ -1,0 +1,920 @@
+"""Procedural single-floor houses for 3D ObjectNav, deterministic from an integer seed.
+
+A house is a rectangle split by binary space partition into 3-8 rooms of typed function
+(bedroom, bathroom, living room, kitchen, office, hallway). Every split gets a doorway between the
+two sides, so the room graph is a spanning tree (every room reachable); a few extra doors add
+loops. Furniture follows room priors (beds in bedrooms, toilets in bathrooms, sofa and tv in living
+rooms, chairs and plants anywhere) plus distractors (tables, cabinets, shelves, counters). Every
+object is built from several MuJoCo primitives, so it is recognisable by shape; colours are drawn
+from palettes shared across categories, so no category has a unique colour.
+
+Frame and units: world x east, y north, z up, metres; the house occupies [0, width] x [0, depth]
+with the floor at z = 0. Yaw angles are radians, counter-clockwise about +z from +x. Objects are
+rotated by multiples of 90 degrees, so every footprint is an axis-aligned rectangle; footprints
+are what the navigation grid treats as obstacles.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+CATEGORIES: tuple[str, ...] = ("chair", "bed", "plant", "toilet", "tv_monitor", "sofa")
+"""ObjectNav categories in HM3D order: the index is the category id."""
+CATEGORY_ID: dict[str, int] = {name: i for i, name in enumerate(CATEGORIES)}
+ROOM_KINDS: tuple[str, ...] = ("living_room", "bedroom", "bathroom", "kitchen", "office", "hallway")
+
+WALL_HEIGHT_M = 2.5
+WALL_HALF_THICKNESS_M = 0.05  # each room owns a 5 cm slab on its side of a dividing line
+DOOR_WIDTH_M = (0.9, 1.1)
+DOOR_HEIGHT_M = 2.05
+MIN_ROOM_SIDE_M = 2.4
+GRID_SNAP_M = 0.05  # walls and doors on the navigation grid's lines
+GENERATOR_VERSION = 1  # bump when the same seed starts giving a different house
+
+RGBA = tuple[float, float, float, float]
+
+
+@dataclass(frozen=True)
+class Rect:
+    """Axis-aligned rectangle [x0, x1] x [y0, y1] in metres."""
+
+    x0: float
+    y0: float
+    x1: float
+    y1: float
+
+    @property
+    def width(self) -> float:
+        return self.x1 - self.x0
+
+    @property
+    def depth(self) -> float:
+        return self.y1 - self.y0
+
+    @property
+    def area(self) -> float:
+        return self.width * self.depth
+
+    @property
+    def center(self) -> tuple[float, float]:
+        return (0.5 * (self.x0 + self.x1), 0.5 * (self.y0 + self.y1))
+
+    def expand(self, margin_m: float) -> Rect:
+        return Rect(self.x0 - margin_m, self.y0 - margin_m, self.x1 + margin_m, self.y1 + margin_m)
+
+    def intersects(self, other: Rect) -> bool:
+        return (
+            self.x0 < other.x1 and other.x0 < self.x1 and self.y0 < other.y1 and other.y0 < self.y1
+        )
+
+    def contains(self, other: Rect) -> bool:
+        return (
+            self.x0 <= other.x0
+            and other.x1 <= self.x1
+            and self.y0 <= other.y0
+            and other.y1 <= self.y1
+        )
+
+    def distance_to(self, x: float, y: float) -> float:
+        dx = max(self.x0 - x, 0.0, x - self.x1)
+        dy = max(self.y0 - y, 0.0, y - self.y1)
+        return math.hypot(dx, dy)
+
+
+@dataclass(frozen=True)
+class Part:
+    """One MuJoCo primitive of an object or of the building shell.
+
+    `kind` is "box", "cylinder", "sphere" or "ellipsoid"; `size` uses MuJoCo's half-size
+    convention (box: half extents; cylinder: radius, half height; ellipsoid: semi-axes);
+    `pos` is the centre in the world frame; `yaw_rad` rotates the part about +z.
+    """
+
+    kind: str
+    pos: tuple[float, float, float]
+    size: tuple[float, float, float]
+    rgba: RGBA
+    yaw_rad: float = 0.0
+    material: str | None = None
+
+
+@dataclass
+class HouseObject:
+    """A piece of furniture: a named object, optionally of an ObjectNav category."""
+
+    object_id: int
+    name: str
+    category: str | None
+    room: int
+    footprint: Rect
+    height_m: float
+    parts: list[Part]
+    obstacle: bool = True  # False for objects standing on another one (a tv on its cabinet)
+
+    @property
+    def category_id(self) -> int:
+        return -1 if self.category is None else CATEGORY_ID[self.category]
+
+    @property
+    def position(self) -> tuple[float, float, float]:
+        cx, cy = self.footprint.center
+        return (cx, cy, 0.5 * self.height_m)
+
+
+@dataclass(frozen=True)
+class Door:
+    """A doorway in the wall line `axis = coord` ("x": the line x = coord), spanning [lo, hi]."""
+
+    axis: str
+    coord: float
+    lo: float
+    hi: float
+    rooms: tuple[int, int]
+
+    @property
+    def center(self) -> tuple[float, float]:
+        mid = 0.5 * (self.lo + self.hi)
+        return (self.coord, mid) if self.axis == "x" else (mid, self.coord)
+
+
+@dataclass
+class Room:
+    index: int
+    kind: str
+    rect: Rect
+    floor_rgba: RGBA
+    wall_rgba: RGBA
+    floor_material: str  # "wood", "tile" or "carpet"
+
+    @property
+    def interior(self) -> Rect:
+        """The free floor inside the room's wall slabs."""
+        return self.rect.expand(-WALL_HALF_THICKNESS_M)
+
+
+@dataclass
+class House:
+    """A generated house: rooms, doors, wall slabs and furniture (see the module docstring)."""
+
+    seed: int
+    width_m: float
+    depth_m: float
+    rooms: list[Room]
+    doors: list[Door]
+    walls: list[Part]  # wall slabs, lintels and door frames (boxes, yaw 0)
+    objects: list[HouseObject] = field(default_factory=list)
+
+    @property
+    def scene_id(self) -> str:
+        return scene_id(self.seed)
+
+    @property
+    def bounds(self) -> Rect:
+        return Rect(0.0, 0.0, self.width_m, self.depth_m)
+
+    def wall_rects(self) -> list[Rect]:
+        """Footprints of every wall part that reaches the floor (the lintels do not)."""
+        return [_part_rect(p) for p in self.walls if p.pos[2] - p.size[2] < 0.01]
+
+    def obstacle_rects(self) -> list[Rect]:
+        return self.wall_rects() + [o.footprint for o in self.objects if o.obstacle]
+
+    def objects_of(self, category: str) -> list[HouseObject]:
+        if category not in CATEGORY_ID:
+            raise ValueError(f"unknown object category {category!r}; expected one of {CATEGORIES}")
+        return [o for o in self.objects if o.category == category]
+
+    def categories_present(self) -> list[str]:
+        return [c for c in CATEGORIES if any(o.category == c for o in self.objects)]
+
+
+def scene_id(seed: int) -> str:
+    return f"house_{seed:07d}"
+
+
+def _part_rect(p: Part) -> Rect:
+    hx, hy = p.size[0], p.size[1]
+    if p.kind in ("cylinder", "sphere"):
+        hy = hx
+    if abs(math.sin(p.yaw_rad)) > 0.5:
+        hx, hy = hy, hx
+    return Rect(p.pos[0] - hx, p.pos[1] - hy, p.pos[0] + hx, p.pos[1] + hy)
+
+
+# ----------------------------------------------------------------------------------------------
+# palettes (shared across categories on purpose: shape, not colour, tells objects apart)
+
+WOODS: list[RGBA] = [
+    (0.55, 0.38, 0.22, 1),
+    (0.42, 0.27, 0.15, 1),
+    (0.70, 0.55, 0.36, 1),
+    (0.30, 0.20, 0.13, 1),
+    (0.78, 0.66, 0.48, 1),
+]
+FABRICS: list[RGBA] = [
+    (0.45, 0.47, 0.50, 1),
+    (0.20, 0.30, 0.55, 1),
+    (0.30, 0.45, 0.32, 1),
+    (0.62, 0.20, 0.18, 1),
+    (0.80, 0.72, 0.58, 1),
+    (0.45, 0.32, 0.25, 1),
+    (0.78, 0.60, 0.20, 1),
+    (0.25, 0.25, 0.28, 1),
+]
+PAINTS: list[RGBA] = [
+    (0.92, 0.92, 0.90, 1),
+    (0.85, 0.80, 0.70, 1),
+    (0.70, 0.78, 0.82, 1),
+    (0.80, 0.85, 0.75, 1),
+    (0.88, 0.76, 0.70, 1),
+    (0.60, 0.62, 0.66, 1),
+    (0.75, 0.70, 0.85, 1),
+]
+WHITES: list[RGBA] = [(0.95, 0.95, 0.95, 1), (0.90, 0.90, 0.86, 1), (0.85, 0.87, 0.90, 1)]
+DARKS: list[RGBA] = [(0.08, 0.08, 0.09, 1), (0.15, 0.15, 0.17, 1), (0.25, 0.25, 0.27, 1)]
+FLOORS: dict[str, list[RGBA]] = {
+    "wood": [(0.60, 0.45, 0.30, 1), (0.48, 0.34, 0.22, 1), (0.72, 0.60, 0.45, 1)],
+    "tile": [(0.85, 0.85, 0.82, 1), (0.70, 0.72, 0.75, 1), (0.80, 0.74, 0.66, 1)],
+    "carpet": [(0.50, 0.45, 0.42, 1), (0.35, 0.40, 0.48, 1), (0.55, 0.52, 0.40, 1)],
+}
+GREENS: list[RGBA] = [(0.18, 0.45, 0.16, 1), (0.25, 0.55, 0.22, 1), (0.12, 0.35, 0.18, 1)]
+POTS: list[RGBA] = [(0.70, 0.38, 0.25, 1), (0.90, 0.90, 0.88, 1), (0.30, 0.30, 0.32, 1)]
+
+
+def _pick(rng: np.random.Generator, items: list[RGBA]) -> RGBA:
+    return items[int(rng.integers(len(items)))]
+
+
+# ----------------------------------------------------------------------------------------------
+# object builders: local frame x right, y forward (the object's front), z up, origin at the
+# floor centre of the footprint; `w` is the width along x, `d` the depth along y.
+
+
+@dataclass(frozen=True)
+class _Local:
+    kind: str
+    pos: tuple[float, float, float]
+    size: tuple[float, float, float]
+    rgba: RGBA
+
+
+def _box(x: float, y: float, z: float, hx: float, hy: float, hz: float, rgba: RGBA) -> _Local:
+    return _Local("box", (x, y, z), (hx, hy, hz), rgba)
+
+
+def _cyl(x: float, y: float, z0: float, z1: float, r: float, rgba: RGBA) -> _Local:
+    return _Local("cylinder", (x, y, 0.5 * (z0 + z1)), (r, 0.5 * (z1 - z0), 0.0), rgba)
+
+
+def _ell(x: float, y: float, z: float, a: float, b: float, c: float, rgba: RGBA) -> _Local:
+    return _Local("ellipsoid", (x, y, z), (a, b, c), rgba)
+
+
+Builder = Callable[[np.random.Generator, float, float], tuple[list[_Local], float]]
+
+
+def build_chair(rng: np.random.Generator, w: float, d: float) -> tuple[list[_Local], float]:
+    wood, seat = _pick(rng, WOODS), _pick(rng, FABRICS + WOODS)
+    seat_z, leg = 0.46, 0.022
+    parts = [_box(0, 0, seat_z, w / 2, d / 2, 0.03, seat)]
+    for sx in (-1, 1):
+        for sy in (-1, 1):
+            parts.append(
+                _cyl(sx * (w / 2 - 0.04), sy * (d / 2 - 0.04), 0, seat_z - 0.03, leg, wood)
+            )
+    parts.append(_box(0, -d / 2 + 0.03, 0.72, w / 2, 0.025, 0.22, seat))
+    return parts, 0.94
+
+
+def build_armchair(rng: np.random.Generator, w: float, d: float) -> tuple[list[_Local], float]:
+    fabric = _pick(rng, FABRICS)
+    return [
+        _box(0, 0.05, 0.22, w / 2 - 0.12, d / 2 - 0.05, 0.2, fabric),
+        _box(0, -d / 2 + 0.1, 0.45, w / 2, 0.1, 0.42, fabric),
+        _box(-w / 2 + 0.06, 0.05, 0.3, 0.06, d / 2 - 0.05, 0.3, fabric),
+        _box(w / 2 - 0.06, 0.05, 0.3, 0.06, d / 2 - 0.05, 0.3, fabric),
+    ], 0.87
+
+
+def build_bed(rng: np.random.Generator, w: float, d: float) -> tuple[list[_Local], float]:
+    wood, sheet, blanket = _pick(rng, WOODS), _pick(rng, WHITES), _pick(rng, FABRICS)
+    parts = [
+        _box(0, 0, 0.15, w / 2, d / 2, 0.15, wood),
+        _box(0, 0.02, 0.38, w / 2 - 0.03, d / 2 - 0.05, 0.08, sheet),
+        _box(0, 0.2, 0.47, w / 2 - 0.01, d / 2 - 0.38, 0.02, blanket),
+        _box(0, -d / 2 + 0.03, 0.5, w / 2, 0.03, 0.5, wood),
+    ]
+    n_pillows = 2 if w > 1.2 else 1
+    for k in range(n_pillows):
+        x = 0.0 if n_pillows == 1 else (-1 + 2 * k) * w / 4
+        parts.append(_ell(x, -d / 2 + 0.28, 0.5, min(0.3, w / 4), 0.14, 0.07, sheet))
+    return parts, 1.0
+
+
+def build_sofa(rng: np.random.Generator, w: float, d: float) -> tuple[list[_Local], float]:
+    fabric, cushion = _pick(rng, FABRICS), _pick(rng, FABRICS)
+    arm = 0.18
+    parts = [
+        _box(0, 0.05, 0.22, w / 2, d / 2 - 0.05, 0.16, fabric),
+        _box(0, -d / 2 + 0.1, 0.55, w / 2, 0.1, 0.3, fabric),
+        _box(-w / 2 + arm / 2, 0.05, 0.4, arm / 2, d / 2 - 0.05, 0.2, fabric),
+        _box(w / 2 - arm / 2, 0.05, 0.4, arm / 2, d / 2 - 0.05, 0.2, fabric),
+    ]
+    n = 2 if w < 1.9 else 3
+    cw = (w - 2 * arm) / n
+    for k in range(n):
+        x = -w / 2 + arm + cw * (k + 0.5)
+        parts.append(_box(x, 0.1, 0.43, cw / 2 - 0.01, d / 2 - 0.15, 0.05, cushion))
+    return parts, 0.85
+
+
+def build_toilet(rng: np.random.Generator, w: float, d: float) -> tuple[list[_Local], float]:
+    white = _pick(rng, WHITES)
+    return [
+        _cyl(0, 0.08, 0, 0.3, 0.13, white),
+        _ell(0, 0.1, 0.33, w / 2 - 0.02, 0.26, 0.1, white),
+        _ell(0, 0.1, 0.43, w / 2 - 0.01, 0.25, 0.025, white),
+        _box(0, -d / 2 + 0.1, 0.62, w / 2, 0.1, 0.2, white),
+    ], 0.82
+
+
+def build_plant(rng: np.random.Generator, w: float, d: float) -> tuple[list[_Local], float]:
+    pot, leaf = _pick(rng, POTS), _pick(rng, GREENS)
+    r, pot_h = 0.5 * min(w, d) - 0.02, float(rng.uniform(0.28, 0.4))
+    top = float(rng.uniform(0.8, 1.4))
+    parts = [
+        _cyl(0, 0, 0, pot_h, r, pot),
+        _cyl(0, 0, pot_h, pot_h + 0.02, r - 0.02, (0.25, 0.17, 0.1, 1)),
+        _cyl(0, 0, pot_h, top - 0.15, 0.025, (0.35, 0.25, 0.12, 1)),
+        _ell(0, 0, top - 0.2, r + 0.1, r + 0.1, 0.22, leaf),
+        _ell(0.05, -0.04, pot_h + 0.3, r + 0.12, r + 0.06, 0.14, leaf),
+    ]
+    return parts, top
+
+
+def build_tv(rng: np.random.Generator, w: float, d: float) -> tuple[list[_Local], float]:
+    """A screen on a small stand; stands on a cabinet or desk (`z` offset applied by the caller)."""
+    frame, screen = _pick(rng, DARKS), (0.05, 0.07, 0.12, 1.0)
+    h = 0.56 * w
+    return [
+        _box(0, 0, 0.01, 0.15, 0.08, 0.01, frame),
+        _box(0, -0.01, 0.08, 0.025, 0.02, 0.07, frame),
+        _box(0, 0, 0.15 + h / 2, w / 2, 0.025, h / 2, frame),
+        _box(0, 0.02, 0.15 + h / 2, w / 2 - 0.03, 0.008, h / 2 - 0.03, screen),
+    ], 0.15 + h
+
+
+def build_table(rng: np.random.Generator, w: float, d: float) -> tuple[list[_Local], float]:
+    wood = _pick(rng, WOODS + WHITES)
+    h = 0.75 if d > 0.6 else 0.42
+    parts = [_box(0, 0, h - 0.02, w / 2, d / 2, 0.02, wood)]
+    for sx in (-1, 1):
+        for sy in (-1, 1):
+            parts.append(
+                _box(
+                    sx * (w / 2 - 0.05),
+                    sy * (d / 2 - 0.05),
+                    (h - 0.04) / 2,
+                    0.025,
+                    0.025,
+                    (h - 0.04) / 2,
+                    wood,
+                )
+            )
+    return parts, h
+
+
+def build_desk(rng: np.random.Generator, w: float, d: float) -> tuple[list[_Local], float]:
+    wood = _pick(rng, WOODS + WHITES + DARKS)
+    return [
+        _box(0, 0, 0.73, w / 2, d / 2, 0.02, wood),
+        _box(-w / 2 + 0.02, 0, 0.36, 0.02, d / 2 - 0.02, 0.36, wood),
+        _box(w / 2 - 0.02, 0, 0.36, 0.02, d / 2 - 0.02, 0.36, wood),
+        _box(0, -d / 2 + 0.02, 0.45, w / 2 - 0.04, 0.01, 0.25, wood),
+    ], 0.75
+
+
+def _cabinet(h: float) -> Builder:
+    def build(rng: np.random.Generator, w: float, d: float) -> tuple[list[_Local], float]:
+        body, knob = _pick(rng, WOODS + WHITES + PAINTS), _pick(rng, DARKS)
+        parts = [_box(0, 0, h / 2, w / 2, d / 2, h / 2, body)]
+        if w > 0.7:
+            parts.append(_box(0, d / 2, h / 2, 0.005, 0.005, h / 2 - 0.03, knob))
+        parts += [
+            _box(sx * 0.08, d / 2 + 0.01, h * 0.75, 0.015, 0.01, 0.04, knob) for sx in (-1, 1)
+        ]
+        return parts, h
+
+    return build
+
+
+def build_shelf(rng: np.random.Generator, w: float, d: float) -> tuple[list[_Local], float]:
+    wood, h = _pick(rng, WOODS + WHITES), float(rng.uniform(1.4, 1.9))
+    parts = [
+        _box(-w / 2 + 0.015, 0, h / 2, 0.015, d / 2, h / 2, wood),
+        _box(w / 2 - 0.015, 0, h / 2, 0.015, d / 2, h / 2, wood),
+        _box(0, -d / 2 + 0.01, h / 2, w / 2, 0.01, h / 2, wood),
+    ]
+    n = 4
+    for k in range(n):
+        z = 0.05 + k * (h - 0.1) / (n - 1)
+        parts.append(_box(0, 0, z, w / 2 - 0.03, d / 2, 0.015, wood))
+        if k < n - 1:
+            bw = float(rng.uniform(0.2, w / 2 - 0.1))
+            parts.append(_box(-w / 4, 0, z + 0.13, bw / 2, d / 2 - 0.04, 0.11, _pick(rng, FABRICS)))
+    return parts, h
+
+
+def build_counter(rng: np.random.Generator, w: float, d: float) -> tuple[list[_Local], float]:
+    body, top = _pick(rng, WOODS + WHITES + PAINTS), _pick(rng, DARKS + WHITES)
+    return [
+        _box(0, -0.02, 0.43, w / 2, d / 2 - 0.02, 0.43, body),
+        _box(0, 0, 0.88, w / 2, d / 2, 0.02, top),
+        _box(0, d / 2 - 0.02, 0.6, w / 2 - 0.05, 0.005, 0.005, _pick(rng, DARKS)),
+    ], 0.9
+
+
+def build_fridge(rng: np.random.Generator, w: float, d: float) -> tuple[list[_Local], float]:
+    body = _pick(rng, WHITES + DARKS)
+    return [
+        _box(0, 0, 0.9, w / 2, d / 2, 0.9, body),
+        _box(-w / 2 + 0.06, d / 2 + 0.01, 1.15, 0.015, 0.015, 0.25, (0.6, 0.6, 0.62, 1)),
+        _box(0, d / 2 + 0.002, 1.2, w / 2 - 0.01, 0.003, 0.004, (0.3, 0.3, 0.32, 1)),
+    ], 1.8
+
+
+def build_sink(rng: np.random.Generator, w: float, d: float) -> tuple[list[_Local], float]:
+    body, white = _pick(rng, WOODS + WHITES), _pick(rng, WHITES)
+    return [
+        _box(0, 0, 0.4, w / 2, d / 2, 0.4, body),
+        _cyl(0, 0.03, 0.8, 0.9, min(w, d) / 2 - 0.05, white),
+        _box(0, -d / 2 + 0.02, 1.3, w / 2 - 0.05, 0.01, 0.3, (0.75, 0.85, 0.9, 1)),
+    ], 0.9
+
+
+def build_bathtub(rng: np.random.Generator, w: float, d: float) -> tuple[list[_Local], float]:
+    white = _pick(rng, WHITES)
+    return [
+        _box(0, 0, 0.28, w / 2, d / 2, 0.28, white),
+        _box(0, 0, 0.5, w / 2 - 0.08, d / 2 - 0.08, 0.07, (0.7, 0.78, 0.82, 1)),
+    ], 0.56
+
+
+# name -> (category, builder, (w range), (d range))
+FURNITURE: dict[str, tuple[str | None, Builder, tuple[float, float], tuple[float, float]]] = {
+    "chair": ("chair", build_chair, (0.42, 0.5), (0.45, 0.52)),
+    "armchair": ("chair", build_armchair, (0.75, 0.9), (0.75, 0.85)),
+    "bed": ("bed", build_bed, (0.9, 1.6), (1.9, 2.1)),
+    "sofa": ("sofa", build_sofa, (1.6, 2.3), (0.85, 0.95)),
+    "toilet": ("toilet", build_toilet, (0.4, 0.45), (0.65, 0.72)),
+    "plant": ("plant", build_plant, (0.35, 0.5), (0.35, 0.5)),
+    "tv": ("tv_monitor", build_tv, (0.9, 1.3), (0.2, 0.2)),
+    "monitor": ("tv_monitor", build_tv, (0.5, 0.62), (0.2, 0.2)),
+    "dining_table": (None, build_table, (1.1, 1.6), (0.75, 0.9)),
+    "coffee_table": (None, build_table, (0.9, 1.2), (0.5, 0.6)),
+    "desk": (None, build_desk, (1.1, 1.4), (0.6, 0.7)),
+    "nightstand": (None, _cabinet(0.55), (0.4, 0.5), (0.4, 0.45)),
+    "tv_stand": (None, _cabinet(0.5), (1.3, 1.6), (0.4, 0.45)),
+    "wardrobe": (None, _cabinet(2.0), (0.9, 1.4), (0.55, 0.6)),
+    "cabinet": (None, _cabinet(0.9), (0.6, 1.0), (0.4, 0.5)),
+    "shelf": (None, build_shelf, (0.7, 1.1), (0.3, 0.35)),
+    "counter": (None, build_counter, (1.6, 2.6), (0.6, 0.62)),
+    "fridge": (None, build_fridge, (0.65, 0.75), (0.65, 0.7)),
+    "sink": (None, build_sink, (0.6, 0.8), (0.45, 0.5)),
+    "bathtub": (None, build_bathtub, (1.5, 1.7), (0.7, 0.75)),
+}
+
+
+# ----------------------------------------------------------------------------------------------
+# layout
+
+
+def _snap(v: float) -> float:
+    return round(round(v / GRID_SNAP_M) * GRID_SNAP_M, 4)
+
+
+def _split_rooms(
+    rng: np.random.Generator, bounds: Rect, n_rooms: int
+) -> tuple[list[Rect], list[tuple[str, float, float, float]]]:
+    """Binary space partition; returns room rects and one doorway (axis, coord, lo, hi) per split."""
+    rooms: list[Rect] = [bounds]
+    doors: list[tuple[str, float, float, float]] = []
+    while len(rooms) < n_rooms:
+        order = sorted(range(len(rooms)), key=lambda i: -rooms[i].area)
+        for i in order:
+            r = rooms[i]
+            split = _try_split(rng, r, doors)
+            if split is not None:
+                a, b, door = split
+                rooms[i : i + 1] = [a, b]
+                doors.append(door)
+                break
+        else:
+            break  # nothing can be split further
+    return rooms, doors
+
+
+def _try_split(
+    rng: np.random.Generator, r: Rect, doors: list[tuple[str, float, float, float]]
+) -> tuple[Rect, Rect, tuple[str, float, float, float]] | None:
+    along_x = r.width >= r.depth  # split the longer side: a vertical line x = c
+    length = r.width if along_x else r.depth
+    if length < 2 * MIN_ROOM_SIDE_M:
+        along_x = not along_x
+        length = r.width if along_x else r.depth
+        if length < 2 * MIN_ROOM_SIDE_M:
+            return None
+    lo = (r.x0 if along_x else r.y0) + MIN_ROOM_SIDE_M
+    hi = (r.x1 if along_x else r.y1) - MIN_ROOM_SIDE_M
+    for _ in range(20):
+        c = _snap(float(rng.uniform(lo, hi)))
+        # a new wall must not cut an existing doorway on the edges it ends on
+        blocked = any(
+            d_axis != ("x" if along_x else "y") and d_lo - 0.5 < c < d_hi + 0.5
+            for d_axis, coord, d_lo, d_hi in doors
+            if (
+                (along_x and coord in (r.y0, r.y1) and r.x0 <= d_lo <= r.x1)
+                or (not along_x and coord in (r.x0, r.x1) and r.y0 <= d_lo <= r.y1)
+            )
+        )
+        if blocked:
+            continue
+        a = Rect(r.x0, r.y0, c, r.y1) if along_x else Rect(r.x0, r.y0, r.x1, c)
+        b = Rect(c, r.y0, r.x1, r.y1) if along_x else Rect(r.x0, c, r.x1, r.y1)
+        span0, span1 = (r.y0, r.y1) if along_x else (r.x0, r.x1)
+        width = _snap(float(rng.uniform(*DOOR_WIDTH_M)))
+        start = _snap(float(rng.uniform(span0 + 0.35, span1 - 0.35 - width)))
+        return a, b, ("x" if along_x else "y", c, start, start + width)
+    return None
+
+
+def _room_of_door(
+    rects: list[Rect], axis: str, coord: float, lo: float, hi: float
+) -> tuple[int, int]:
+    mid = 0.5 * (lo + hi)
+    found: list[int] = []
+    for i, r in enumerate(rects):
+        if axis == "x" and r.y0 <= mid <= r.y1 and coord in (r.x0, r.x1):
+            found.append(i)
+        if axis == "y" and r.x0 <= mid <= r.x1 and coord in (r.y0, r.y1):
+            found.append(i)
+    if len(found) != 2:
+        raise RuntimeError(f"door at {axis}={coord} [{lo}, {hi}] touches rooms {found}")
+    return (found[0], found[1])
+
+
+def _extra_doors(
+    rng: np.random.Generator, rects: list[Rect], doors: list[Door], p_extra: float
+) -> list[Door]:
+    pairs = {tuple(sorted(d.rooms)) for d in doors}
+    extra: list[Door] = []
+    for i, a in enumerate(rects):
+        for j in range(i + 1, len(rects)):
+            b = rects[j]
+            if (i, j) in pairs or rng.random() > p_extra:
+                continue
+            for axis, coord, s0, s1 in (
+                ("x", a.x1, max(a.y0, b.y0), min(a.y1, b.y1)) if a.x1 == b.x0 else ("", 0, 0, 0),
+                ("x", a.x0, max(a.y0, b.y0), min(a.y1, b.y1)) if a.x0 == b.x1 else ("", 0, 0, 0),
+                ("y", a.y1, max(a.x0, b.x0), min(a.x1, b.x1)) if a.y1 == b.y0 else ("", 0, 0, 0),
+                ("y", a.y0, max(a.x0, b.x0), min(a.x1, b.x1)) if a.y0 == b.y1 else ("", 0, 0, 0),
+            ):
+                if axis and s1 - s0 >= 2.0:
+                    width = _snap(float(rng.uniform(*DOOR_WIDTH_M)))
+                    start = _snap(float(rng.uniform(s0 + 0.4, s1 - 0.4 - width)))
+                    extra.append(Door(axis, coord, start, start + width, (i, j)))
+                    break
+    return extra
+
+
+def _assign_kinds(rng: np.random.Generator, rects: list[Rect]) -> list[str]:
+    n = len(rects)
+    order = sorted(range(n), key=lambda i: -rects[i].area)
+    kinds = [""] * n
+    kinds[order[0]] = "living_room"
+    kinds[order[-1]] = "bathroom"
+    rest = order[1:-1]
+    for i in rest:
+        r = rects[i]
+        if max(r.width, r.depth) / min(r.width, r.depth) > 2.2 and min(r.width, r.depth) < 2.8:
+            kinds[i] = "hallway"
+    pool = ["bedroom"] + [str(k) for k in rng.permutation(["kitchen", "office", "bedroom"])]
+    pool += ["bathroom", "office", "bedroom", "kitchen"]
+    for i in rest:
+        if not kinds[i]:
+            kinds[i] = pool.pop(0)
+    return kinds
+
+
+def _wall_parts(rooms: list[Room], doors: list[Door], frame_rgba: RGBA) -> list[Part]:
+    """Each room's 5 cm slabs along its four sides, with doorway gaps, lintels and frames."""
+    t = WALL_HALF_THICKNESS_M
+    h = WALL_HEIGHT_M
+    parts: list[Part] = []
+    for room in rooms:
+        r = room.rect
+        # (axis of the wall line, coord, span lo, span hi, inward sign)
+        sides = [
+            ("x", r.x0, r.y0, r.y1, +1),
+            ("x", r.x1, r.y0, r.y1, -1),
+            ("y", r.y0, r.x0, r.x1, +1),
+            ("y", r.y1, r.x0, r.x1, -1),
+        ]
+        for axis, coord, s0, s1, sign in sides:
+            gaps = sorted(
+                (d.lo, d.hi)
+                for d in doors
+                if d.axis == axis and d.coord == coord and s0 <= d.lo <= s1
+            )
+            cursor = s0
+            pieces = []
+            for g0, g1 in gaps:
+                pieces.append((cursor, g0, 0.0, h))
+                pieces.append((g0, g1, DOOR_HEIGHT_M, h))  # lintel
+                cursor = g1
+            pieces.append((cursor, s1, 0.0, h))
+            mid = coord + sign * t / 2
+            for a, b, z0, z1 in pieces:
+                if b - a < 1e-6:
+                    continue
+                c, half = 0.5 * (a + b), 0.5 * (b - a)
+                pos = (mid, c, 0.5 * (z0 + z1)) if axis == "x" else (c, mid, 0.5 * (z0 + z1))
+                size = (
+                    (t / 2, half, 0.5 * (z1 - z0))
+                    if axis == "x"
+                    else (half, t / 2, 0.5 * (z1 - z0))
+                )
+                parts.append(Part("box", pos, size, room.wall_rgba))
+    for d in doors:  # wooden frame: two jambs and a head, proud of the wall on both sides
+        for z0, z1, a, b in (
+            (0.0, DOOR_HEIGHT_M, d.lo, d.lo + 0.04),
+            (0.0, DOOR_HEIGHT_M, d.hi - 0.04, d.hi),
+            (DOOR_HEIGHT_M - 0.05, DOOR_HEIGHT_M, d.lo, d.hi),
+        ):
+            c, half = 0.5 * (a + b), 0.5 * (b - a)
+            hz = 0.5 * (z1 - z0)
+            if d.axis == "x":
+                parts.append(Part("box", (d.coord, c, z0 + hz), (t + 0.01, half, hz), frame_rgba))
+            else:
+                parts.append(Part("box", (c, d.coord, z0 + hz), (half, t + 0.01, hz), frame_rgba))
+    return parts
+
+
+# ----------------------------------------------------------------------------------------------
+# furniture placement
+
+
+@dataclass
+class _Placer:
+    rng: np.random.Generator
+    house: House
+    keep_out: list[Rect]  # door clearances
+    taken: list[Rect] = field(default_factory=list)
+
+    def free(self, rect: Rect, room: Room) -> bool:
+        if not room.interior.contains(rect):
+            return False
+        if any(rect.intersects(k) for k in self.keep_out):
+            return False
+        return not any(rect.intersects(t.expand(0.05)) for t in self.taken)
+
+    def add(
+        self,
+        name: str,
+        room: Room,
+        x: float,
+        y: float,
+        facing: int,
+        w: float,
+        d: float,
+        z: float = 0.0,
+    ) -> HouseObject:
+        """Add object `name` centred at (x, y); `facing` 0..3 = front towards +y, -x, -y, +x."""
+        category, builder, _, _ = FURNITURE[name]
+        local, height = builder(self.rng, w, d)
+        yaw = facing * math.pi / 2
+        c, s = math.cos(yaw), math.sin(yaw)
+        parts = [
+            Part(
+                p.kind,
+                (x + c * p.pos[0] - s * p.pos[1], y + s * p.pos[0] + c * p.pos[1], z + p.pos[2]),
+                p.size,
+                p.rgba,
+                yaw,
+            )
+            for p in local
+        ]
+        fw, fd = (w, d) if facing % 2 == 0 else (d, w)
+        rect = Rect(x - fw / 2, y - fd / 2, x + fw / 2, y + fd / 2)
+        obj = HouseObject(
+            len(self.house.objects), name, category, room.index, rect, z + height, parts, z == 0.0
+        )
+        self.house.objects.append(obj)
+        if z == 0.0:
+            self.taken.append(rect)
+        return obj
+
+    def size(self, name: str) -> tuple[float, float]:
+        _, _, wr, dr = FURNITURE[name]
+        return float(self.rng.uniform(*wr)), float(self.rng.uniform(*dr))
+
+    def against_wall(self, name: str, room: Room, tries: int = 25) -> HouseObject | None:
+        """Back to a random wall of `room`, front facing into the room."""
+        w, d = self.size(name)
+        inner = room.interior
+        for _ in range(tries):
+            side = int(
+                self.rng.integers(4)
+            )  # wall at -y, +x, +y, -x; facing 0, 1, 2, 3 points away
+            gap = 0.02
+            if side in (0, 2):
+                if inner.width < w + 0.1:
+                    continue
+                x = float(self.rng.uniform(inner.x0 + w / 2 + 0.02, inner.x1 - w / 2 - 0.02))
+                y = inner.y0 + d / 2 + gap if side == 0 else inner.y1 - d / 2 - gap
+                facing = 0 if side == 0 else 2
+                rect = Rect(x - w / 2, y - d / 2, x + w / 2, y + d / 2)
+            else:
+                if inner.depth < w + 0.1:
+                    continue
+                y = float(self.rng.uniform(inner.y0 + w / 2 + 0.02, inner.y1 - w / 2 - 0.02))
+                x = inner.x1 - d / 2 - gap if side == 1 else inner.x0 + d / 2 + gap
+                facing = 1 if side == 1 else 3
+                rect = Rect(x - d / 2, y - w / 2, x + d / 2, y + w / 2)
+            if self.free(rect, room):
+                return self.add(name, room, x, y, facing, w, d)
+        return None
+
+    def in_corner(self, name: str, room: Room, tries: int = 8) -> HouseObject | None:
+        w, d = self.size(name)
+        inner = room.interior.expand(-0.03)
+        for _ in range(tries):
+            x = inner.x0 + w / 2 if self.rng.random() < 0.5 else inner.x1 - w / 2
+            y = inner.y0 + d / 2 if self.rng.random() < 0.5 else inner.y1 - d / 2
+            rect = Rect(x - w / 2, y - d / 2, x + w / 2, y + d / 2)
+            if self.free(rect, room):
+                return self.add(name, room, x, y, int(self.rng.integers(4)), w, d)
+        return None
+
+    def free_standing(
+        self, name: str, room: Room, margin_m: float = 0.75, tries: int = 25
+    ) -> HouseObject | None:
+        w, d = self.size(name)
+        inner = room.interior.expand(-margin_m)
+        for _ in range(tries):
+            facing = int(self.rng.integers(4))
+            fw, fd = (w, d) if facing % 2 == 0 else (d, w)
+            if inner.width < fw or inner.depth < fd:
+                return None
+            x = float(self.rng.uniform(inner.x0 + fw / 2, inner.x1 - fw / 2))
+            y = float(self.rng.uniform(inner.y0 + fd / 2, inner.y1 - fd / 2))
+            rect = Rect(x - fw / 2, y - fd / 2, x + fw / 2, y + fd / 2)
+            if self.free(rect, room):
+                return self.add(name, room, x, y, facing, w, d)
+        return None
+
+    def on_top(self, name: str, base: HouseObject) -> HouseObject:
+        """Stand `name` (a tv or monitor) on `base`, facing the same way, set back from its front."""
+        w, d = self.size(name)
+        bw = base.footprint.width if base.parts[0].yaw_rad % math.pi < 0.1 else base.footprint.depth
+        w = min(w, bw - 0.1)
+        yaw = base.parts[0].yaw_rad
+        facing = round(yaw / (math.pi / 2)) % 4
+        cx, cy = base.footprint.center
+        back = 0.08  # towards the wall behind the base
+        x, y = cx + back * math.sin(yaw), cy - back * math.cos(yaw)
+        return self.add(name, self.house.rooms[base.room], x, y, facing, w, d, z=base.height_m)
+
+    def chairs_around(self, table: HouseObject, room: Room, n: int) -> None:
+        t = table.footprint
+        cands = [
+            (t.center[0], t.y0 - 0.32, 0),
+            (t.center[0], t.y1 + 0.32, 2),
+            (t.x0 - 0.32, t.center[1], 3),
+            (t.x1 + 0.32, t.center[1], 1),
+        ]
+        if t.width > 1.2:  # long tables seat two along each long side
+            cands += [(t.x0 + t.width / 4, t.y0 - 0.32, 0), (t.x1 - t.width / 4, t.y1 + 0.32, 2)]
+        placed = 0
+        for x, y, facing in [cands[int(i)] for i in self.rng.permutation(len(cands))]:
+            if placed >= n:
+                break
+            w, d = self.size("chair")
+            fw, fd = (w, d) if facing % 2 == 0 else (d, w)
+            rect = Rect(x - fw / 2, y - fd / 2, x + fw / 2, y + fd / 2)
+            if self.free(rect, room):
+                self.add("chair", room, x, y, facing, w, d)
+                placed += 1
+
+
+def _furnish(placer: _Placer, room: Room) -> None:
+    rng, p = placer.rng, placer
+    kind = room.kind
+    if kind == "bedroom":
+        p.against_wall("bed", room, tries=40)
+        for _ in range(int(rng.integers(1, 3))):
+            p.against_wall("nightstand", room)
+        if rng.random() < 0.7:
+            p.against_wall("wardrobe", room)
+        if rng.random() < 0.3:
+            stand = p.against_wall("cabinet", room)
+            if stand is not None:
+                p.on_top("tv", stand)
+        if rng.random() < 0.4:
+            p.against_wall("chair", room)
+    elif kind == "bathroom":
+        p.against_wall("toilet", room, tries=60)
+        p.against_wall("sink", room)
+        if rng.random() < 0.6:
+            p.against_wall("bathtub", room)
+        if rng.random() < 0.3:
+            p.in_corner("plant", room)
+    elif kind == "living_room":
+        sofa = p.against_wall("sofa", room, tries=40)
+        stand = p.against_wall("tv_stand", room, tries=40)
+        if stand is not None:
+            p.on_top("tv", stand)
+        if sofa is not None and rng.random() < 0.7:
+            p.free_standing("coffee_table", room, margin_m=0.8)
+        if rng.random() < 0.6:
+            p.against_wall("armchair", room)
+        if rng.random() < 0.5:
+            p.against_wall("shelf", room)
+    elif kind == "kitchen":
+        p.against_wall("counter", room, tries=40)
+        if rng.random() < 0.6:
+            p.against_wall("counter", room)
+        p.against_wall("fridge", room)
+        table = p.free_standing("dining_table", room, margin_m=0.85)
+        if table is not None:
+            p.chairs_around(table, room, int(rng.integers(2, 5)))
+    elif kind == "office":
+        desk = p.against_wall("desk", room, tries=40)
+        if desk is not None:
+            p.on_top("monitor", desk)
+            x, y = desk.footprint.center
+            yaw = desk.parts[0].yaw_rad
+            facing = round(yaw / (math.pi / 2)) % 4
+            fx, fy = -math.sin(yaw), math.cos(yaw)
+            w, d = p.size("chair")
+            off = 0.5 * (desk.footprint.depth if facing % 2 == 0 else desk.footprint.width) + 0.2
+            cx, cy = x + fx * off, y + fy * off
+            rect = Rect(cx - 0.27, cy - 0.27, cx + 0.27, cy + 0.27)
+            if p.free(rect, room):
+                p.add("chair", room, cx, cy, (facing + 2) % 4, w, d)
+        p.against_wall("shelf", room)
+        if rng.random() < 0.5:
+            p.against_wall("cabinet", room)
+    elif kind == "hallway":
+        if rng.random() < 0.6:
+            p.against_wall("cabinet", room)
+        if rng.random() < 0.4:
+            p.against_wall("chair", room)
+    # plants anywhere
+    for _ in range(int(rng.integers(0, 3 if kind != "hallway" else 2))):
+        p.in_corner("plant", room)
+
+
+def _door_keep_out(doors: list[Door]) -> list[Rect]:
+    """Floor kept clear in front of doorways: 1 m deep on both sides, 0.2 m wider."""
+    out = []
+    for d in doors:
+        if d.axis == "x":
+            out.append(Rect(d.coord - 1.0, d.lo - 0.2, d.coord + 1.0, d.hi + 0.2))
+        else:
+            out.append(Rect(d.lo - 0.2, d.coord - 1.0, d.hi + 0.2, d.coord + 1.0))
+    return out
+
+
+def generate_house(seed: int) -> House:
+    """The house of `seed` (deterministic: same seed, same house, on any machine)."""
+    rng = np.random.default_rng([GENERATOR_VERSION, seed])
+    n_rooms = int(rng.integers(3, 9))
+    area = n_rooms * float(rng.uniform(11.0, 17.0))
+    aspect = float(rng.uniform(0.7, 1.4))
+    width = max(_snap(math.sqrt(area * aspect)), 2 * MIN_ROOM_SIDE_M + 0.2)
+    depth = max(_snap(area / width), 2 * MIN_ROOM_SIDE_M + 0.2)
+    bounds = Rect(0.0, 0.0, width, depth)
+    rects, raw_doors = _split_rooms(rng, bounds, n_rooms)
+    doors = [Door(a, c, lo, hi, _room_of_door(rects, a, c, lo, hi)) for a, c, lo, hi in raw_doors]
+    doors += _extra_doors(rng, rects, doors, p_extra=0.25)
+    kinds = _assign_kinds(rng, rects)
+    rooms = []
+    for i, (rect, kind) in enumerate(zip(rects, kinds, strict=True)):
+        if kind in ("bathroom", "kitchen"):
+            floor = "tile"
+        elif kind == "bedroom" and rng.random() < 0.5:
+            floor = "carpet"
+        else:
+            floor = "wood"
+        rooms.append(Room(i, kind, rect, _pick(rng, FLOORS[floor]), _pick(rng, PAINTS), floor))
+    walls = _wall_parts(rooms, doors, _pick(rng, WOODS))
+    house = House(seed, width, depth, rooms, doors, walls)
+    placer = _Placer(rng, house, _door_keep_out(doors))
+    for room in rooms:
+        _furnish(placer, room)
+    return house

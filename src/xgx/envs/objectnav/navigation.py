@@ -1,0 +1,248 @@
+"""Navigation grid, geodesic distances (fast marching) and the agent's kinematics.
+
+Grid convention: row i is y, column j is x; cell (i, j) covers
+[x0 + j c, x0 + (j + 1) c] x [y0 + i c, y0 + (i + 1) c] with c = `cell_size_m`, and its centre is
+at (x0 + (j + 0.5) c, y0 + (i + 0.5) c). World frame x east, y north (metres); yaw counter-clockwise
+from +x (radians). A cell is navigable when the exact distance from its centre to every obstacle
+footprint (axis-aligned rectangles: walls and furniture) exceeds the agent radius, survives a
+morphological opening of radius 0.1 m (necks narrower than ~0.2 m are closed), and lies in the
+largest 4-connected free component (islands behind furniture are not navigable).
+
+Geodesic distances come from `skfmm.distance` on the navigable cells (second order). The zero
+level set of the marching front lies half a cell outside the target cells, so half a cell is
+added back: the field is the distance to the nearest target cell centre, 0 on targets, inf where
+unreachable. Continuous positions are read by bilinear interpolation of the cell centres.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.ndimage
+import skfmm
+
+from xgx.envs.objectnav.house import Rect
+
+CELL_SIZE_M = 0.05
+AGENT_RADIUS_M = 0.18
+NECK_RADIUS_M = 0.1
+
+
+@dataclass
+class NavGrid:
+    """Navigable cells of a house (see the module docstring for the axes)."""
+
+    origin_xy: tuple[float, float]
+    cell_size_m: float
+    agent_radius_m: float
+    navigable: np.ndarray  # bool (ny, nx)
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return (int(self.navigable.shape[0]), int(self.navigable.shape[1]))
+
+    def cell_of(self, x_m: float, y_m: float) -> tuple[int, int]:
+        c = self.cell_size_m
+        return (
+            int(math.floor((y_m - self.origin_xy[1]) / c)),
+            int(math.floor((x_m - self.origin_xy[0]) / c)),
+        )
+
+    def cell_center(self, i: int, j: int) -> tuple[float, float]:
+        c = self.cell_size_m
+        return (self.origin_xy[0] + (j + 0.5) * c, self.origin_xy[1] + (i + 0.5) * c)
+
+    def centers(self) -> tuple[np.ndarray, np.ndarray]:
+        """x (nx,) and y (ny,) of the cell centres."""
+        c = self.cell_size_m
+        ny, nx = self.shape
+        return (
+            self.origin_xy[0] + (np.arange(nx) + 0.5) * c,
+            self.origin_xy[1] + (np.arange(ny) + 0.5) * c,
+        )
+
+    def is_navigable(self, x_m: float, y_m: float) -> bool:
+        i, j = self.cell_of(x_m, y_m)
+        ny, nx = self.shape
+        return 0 <= i < ny and 0 <= j < nx and bool(self.navigable[i, j])
+
+    def segment_free(self, x0: float, y0: float, x1: float, y1: float) -> bool:
+        """True when every point of the segment (sampled every half cell) is navigable."""
+        n = max(1, int(math.ceil(math.hypot(x1 - x0, y1 - y0) / (0.5 * self.cell_size_m))))
+        return all(
+            self.is_navigable(x0 + (x1 - x0) * k / n, y0 + (y1 - y0) * k / n) for k in range(n + 1)
+        )
+
+    def cells_near(self, rect: Rect, distance_m: float) -> np.ndarray:
+        """bool (ny, nx): cells whose centre lies within `distance_m` of `rect`."""
+        return _within(self, rect, distance_m)
+
+    def geodesic_field(self, targets: np.ndarray) -> np.ndarray:
+        """float64 (ny, nx): geodesic distance (m) to the nearest target cell; inf if unreachable."""
+        targets = targets & self.navigable
+        if not targets.any():
+            raise ValueError("geodesic_field: no navigable target cell")
+        phi = np.where(targets, -1.0, 1.0)
+        dist = skfmm.distance(
+            np.ma.MaskedArray(phi, mask=~self.navigable), dx=self.cell_size_m, order=2
+        )
+        field = np.ma.filled(dist.astype(np.float64), np.inf) + 0.5 * self.cell_size_m
+        field[targets] = 0.0
+        field[~self.navigable] = np.inf
+        return np.asarray(field)
+
+    def sample(self, field: np.ndarray, x_m: float, y_m: float) -> float:
+        """Bilinear interpolation of a cell-centred field at (x, y); inf-safe."""
+        c = self.cell_size_m
+        fx = (x_m - self.origin_xy[0]) / c - 0.5
+        fy = (y_m - self.origin_xy[1]) / c - 0.5
+        j0, i0 = int(math.floor(fx)), int(math.floor(fy))
+        tx, ty = fx - j0, fy - i0
+        ny, nx = self.shape
+        best, vals = math.inf, []
+        for di, dj, w in (
+            (0, 0, (1 - tx) * (1 - ty)),
+            (0, 1, tx * (1 - ty)),
+            (1, 0, (1 - tx) * ty),
+            (1, 1, tx * ty),
+        ):
+            i, j = i0 + di, j0 + dj
+            v = float(field[i, j]) if 0 <= i < ny and 0 <= j < nx else math.inf
+            vals.append((v, w))
+            if math.isfinite(v):
+                cx, cy = self.cell_center(i, j)
+                best = min(best, v + math.hypot(x_m - cx, y_m - cy))
+        if all(math.isfinite(v) for v, _ in vals):
+            return sum(v * w for v, w in vals)
+        return best
+
+
+def _window(
+    grid: NavGrid, rect: Rect, margin_m: float
+) -> tuple[slice, slice, np.ndarray, np.ndarray]:
+    c = grid.cell_size_m
+    ny, nx = grid.shape
+    x0, y0 = grid.origin_xy
+    j0 = max(0, int(math.floor((rect.x0 - margin_m - x0) / c)))
+    j1 = min(nx, int(math.ceil((rect.x1 + margin_m - x0) / c)) + 1)
+    i0 = max(0, int(math.floor((rect.y0 - margin_m - y0) / c)))
+    i1 = min(ny, int(math.ceil((rect.y1 + margin_m - y0) / c)) + 1)
+    xs = x0 + (np.arange(j0, j1) + 0.5) * c
+    ys = y0 + (np.arange(i0, i1) + 0.5) * c
+    dx = np.maximum(np.maximum(rect.x0 - xs, 0.0), xs - rect.x1)
+    dy = np.maximum(np.maximum(rect.y0 - ys, 0.0), ys - rect.y1)
+    return slice(i0, i1), slice(j0, j1), dx, dy
+
+
+def _within(grid: NavGrid, rect: Rect, distance_m: float) -> np.ndarray:
+    out = np.zeros(grid.shape, bool)
+    si, sj, dx, dy = _window(grid, rect, distance_m)
+    out[si, sj] = np.hypot(dy[:, None], dx[None, :]) <= distance_m
+    return out
+
+
+def build_nav_grid(
+    obstacles: list[Rect],
+    bounds: Rect,
+    agent_radius_m: float = AGENT_RADIUS_M,
+    cell_size_m: float = CELL_SIZE_M,
+) -> NavGrid:
+    """Navigable cells inside `bounds`, at more than `agent_radius_m` from every obstacle."""
+    nx = int(round(bounds.width / cell_size_m))
+    ny = int(round(bounds.depth / cell_size_m))
+    grid = NavGrid((bounds.x0, bounds.y0), cell_size_m, agent_radius_m, np.ones((ny, nx), bool))
+    free = np.ones((ny, nx), bool)
+    for rect in obstacles:
+        si, sj, dx, dy = _window(grid, rect, agent_radius_m)
+        free[si, sj] &= np.hypot(dy[:, None], dx[None, :]) > agent_radius_m
+    # the agent's disc must stay inside the house
+    xs, ys = grid.centers()
+    inside_x = (xs - bounds.x0 > agent_radius_m) & (bounds.x1 - xs > agent_radius_m)
+    inside_y = (ys - bounds.y0 > agent_radius_m) & (bounds.y1 - ys > agent_radius_m)
+    free &= inside_y[:, None] & inside_x[None, :]
+    # an opening removes free necks narrower than ~2 * NECK_RADIUS_M: the fast marching would
+    # route through them, but 0.25 m moves on 30-degree headings cannot thread them
+    r = int(round(NECK_RADIUS_M / cell_size_m))
+    disk = np.hypot(*np.mgrid[-r : r + 1, -r : r + 1]) <= r + 1e-9
+    free = scipy.ndimage.binary_opening(free, structure=disk)
+    labels, n = scipy.ndimage.label(free)  # 4-connectivity, as the fast marching
+    if n == 0:
+        raise ValueError("the house has no navigable cell")
+    sizes = np.bincount(labels.ravel())
+    sizes[0] = 0
+    grid.navigable = labels == int(np.argmax(sizes))
+    return grid
+
+
+# ----------------------------------------------------------------------------------------------
+# kinematics
+
+
+@dataclass(frozen=True)
+class Pose:
+    """Agent pose: position (m), yaw about +z from +x (rad), camera tilt (rad, positive up)."""
+
+    x_m: float
+    y_m: float
+    yaw_rad: float
+    tilt_rad: float = 0.0
+
+
+@dataclass(frozen=True)
+class Motion:
+    """Discrete action parameters (Habitat ObjectNav values)."""
+
+    forward_m: float = 0.25
+    """distance of move_forward (metres)"""
+    turn_rad: float = math.radians(30.0)
+    """angle of turn_left / turn_right (radians)"""
+    tilt_step_rad: float = math.radians(30.0)
+    """angle of look_up / look_down (radians)"""
+    max_tilt_rad: float = math.radians(60.0)
+    """look_up / look_down saturate at +-this angle"""
+    sliding: bool = False
+    """slide along obstacles on collision instead of stopping (the authors' comparison differs)"""
+
+
+STOP, MOVE_FORWARD, TURN_LEFT, TURN_RIGHT, LOOK_UP, LOOK_DOWN = range(6)
+ACTION_NAMES = ("stop", "move_forward", "turn_left", "turn_right", "look_up", "look_down")
+
+
+def wrap_angle(a: float) -> float:
+    """Wrap an angle to [-pi, pi)."""
+    return (a + math.pi) % (2 * math.pi) - math.pi
+
+
+def step_pose(grid: NavGrid, pose: Pose, action: int, motion: Motion) -> tuple[Pose, bool]:
+    """The pose after `action`, and whether a forward move collided."""
+    if action == MOVE_FORWARD:
+        dx = motion.forward_m * math.cos(pose.yaw_rad)
+        dy = motion.forward_m * math.sin(pose.yaw_rad)
+        x, y = pose.x_m, pose.y_m
+        if grid.segment_free(x, y, x + dx, y + dy):
+            return Pose(x + dx, y + dy, pose.yaw_rad, pose.tilt_rad), False
+        if motion.sliding:  # keep the free component of the move along the obstacle
+            for sx, sy in sorted(((dx, 0.0), (0.0, dy)), key=lambda d: -abs(d[0] + d[1])):
+                if abs(sx + sy) > 1e-6 and grid.segment_free(x, y, x + sx, y + sy):
+                    return Pose(x + sx, y + sy, pose.yaw_rad, pose.tilt_rad), True
+        return pose, True
+    if action == TURN_LEFT:
+        return Pose(
+            pose.x_m, pose.y_m, wrap_angle(pose.yaw_rad + motion.turn_rad), pose.tilt_rad
+        ), False
+    if action == TURN_RIGHT:
+        return Pose(
+            pose.x_m, pose.y_m, wrap_angle(pose.yaw_rad - motion.turn_rad), pose.tilt_rad
+        ), False
+    if action in (LOOK_UP, LOOK_DOWN):
+        sign = 1.0 if action == LOOK_UP else -1.0
+        tilt = max(
+            -motion.max_tilt_rad,
+            min(motion.max_tilt_rad, pose.tilt_rad + sign * motion.tilt_step_rad),
+        )
+        return Pose(pose.x_m, pose.y_m, pose.yaw_rad, tilt), False
+    if action == STOP:
+        return pose, False
+    raise ValueError(f"unknown action {action!r}; expected 0..5 ({', '.join(ACTION_NAMES)})")

@@ -1,0 +1,356 @@
+"""Headless MuJoCo rendering of a house: RGB, metric z-depth and per-pixel ObjectNav category.
+
+The scene is built in code with `mujoco.MjSpec` (no XML). Each frame is two passes over one
+`mjv_updateScene`: a lit RGB pass, and an ID-colour segmentation pass whose colour buffer gives
+each pixel's geom (mapped to its category) and whose depth buffer gives exact depth (no lighting
+or texture can disturb it). Facts measured on llvmpipe (see DESIGN section 3): `offsamples=0`
+(multisampling costs 2-3x), `stat.extent=1` so `znear`/`zfar` are metres, `mj_camlight` after
+`mj_kinematics`, numpy flag indices as `int(enum)`, `LP_NUM_THREADS=1` with several processes.
+The cost is per geom, not per pixel, at low resolution, which is why cylinders use few slices.
+
+Camera frame (OpenCV-like, used by `Camera` intrinsics): x right, y down, z forward; pixel
+(u, v) has its centre at (u + 0.5, v + 0.5), so a point (X, Y, Z) in the camera frame projects to
+u + 0.5 = cx + fx X / Z, v + 0.5 = cy + fy Y / Z. World frame: x east, y north, z up (metres).
+Camera pose: position (x, y, height_m), yaw about +z (counter-clockwise from +x), tilt about the
+camera's right axis (positive looks up).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import os
+from dataclasses import dataclass, replace
+from typing import Any
+
+import numpy as np
+
+from xgx.envs.objectnav.house import House, Part
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import mujoco  # noqa: E402  (MUJOCO_GL must be set before the import)
+
+Z_NEAR_M = 0.05
+Z_FAR_M = 50.0
+
+
+@dataclass(frozen=True)
+class Camera:
+    """Pinhole camera of the agent: resolution, horizontal field of view, height and tilt."""
+
+    width: int = 640
+    """image width in pixels"""
+    height: int = 480
+    """image height in pixels"""
+    hfov_rad: float = math.radians(79.0)
+    """horizontal field of view (radians)"""
+    height_m: float = 0.88
+    """camera height above the floor (metres)"""
+    tilt_rad: float = 0.0
+    """initial tilt at episode start, positive looks up (radians)"""
+    min_depth_m: float = 0.1
+    """depth below this is reported as 0 (invalid)"""
+    max_depth_m: float = 10.0
+    """depth beyond this is reported as 0 (invalid)"""
+
+    @property
+    def fx(self) -> float:
+        return (self.width / 2) / math.tan(self.hfov_rad / 2)
+
+    @property
+    def fy(self) -> float:
+        return self.fx  # square pixels
+
+    @property
+    def cx(self) -> float:
+        return self.width / 2
+
+    @property
+    def cy(self) -> float:
+        return self.height / 2
+
+    @property
+    def vfov_rad(self) -> float:
+        return 2 * math.atan((self.height / 2) / self.fy)
+
+
+CAMERA_PRESETS: dict[str, Camera] = {
+    "paper": Camera(),
+    "640x480": Camera(),
+    "256": Camera(width=256, height=256),
+    "128": Camera(width=128, height=128),
+    "256x192": Camera(width=256, height=192),
+}
+"""Named cameras; all share the paper's 79 degree HFOV and 0.88 m height."""
+
+
+def camera_preset(name: str) -> Camera:
+    if name in CAMERA_PRESETS:
+        return CAMERA_PRESETS[name]
+    if "x" in name and all(s.isdigit() for s in name.split("x")):
+        w, h = (int(s) for s in name.split("x"))
+        return replace(Camera(), width=w, height=h)
+    raise ValueError(
+        f"unknown camera preset {name!r}; expected one of {sorted(CAMERA_PRESETS)} or WxH"
+    )
+
+
+def camera_rotation(yaw_rad: float, tilt_rad: float) -> np.ndarray:
+    """MuJoCo camera orientation (3x3, columns = camera x right, y up, z backwards) in world."""
+    cy, sy, ct, st = math.cos(yaw_rad), math.sin(yaw_rad), math.cos(tilt_rad), math.sin(tilt_rad)
+    forward = np.array([ct * cy, ct * sy, st])
+    right = np.array([sy, -cy, 0.0])
+    up = np.cross(right, forward)
+    return np.stack([right, up, -forward], axis=1)
+
+
+_GEOM_TYPES = {
+    "box": mujoco.mjtGeom.mjGEOM_BOX,
+    "cylinder": mujoco.mjtGeom.mjGEOM_CYLINDER,
+    "sphere": mujoco.mjtGeom.mjGEOM_SPHERE,
+    "ellipsoid": mujoco.mjtGeom.mjGEOM_ELLIPSOID,
+}
+
+
+def _add_part(spec: mujoco.MjSpec, part: Part, material: str = "") -> None:
+    g = spec.worldbody.add_geom()
+    g.type = _GEOM_TYPES[part.kind]
+    g.pos = list(part.pos)
+    g.size = list(part.size)
+    g.rgba = list(part.rgba)
+    g.contype = 0
+    g.conaffinity = 0
+    if part.yaw_rad:
+        g.quat = [math.cos(part.yaw_rad / 2), 0.0, 0.0, math.sin(part.yaw_rad / 2)]
+    if material:
+        g.material = material
+
+
+def build_spec(house: House, max_width: int, max_height: int) -> tuple[mujoco.MjSpec, list[int]]:
+    """The house as an `MjSpec`, and the ObjectNav category id (or -1) of each geom, in order."""
+    spec = mujoco.MjSpec()
+    spec.stat.extent = 1.0  # so that znear / zfar below are metres
+    spec.stat.center = [house.width_m / 2, house.depth_m / 2, 1.0]
+    spec.visual.map.znear = Z_NEAR_M
+    spec.visual.map.zfar = Z_FAR_M
+    spec.visual.global_.offwidth = max_width
+    spec.visual.global_.offheight = max_height
+    spec.visual.quality.offsamples = 0
+    spec.visual.quality.shadowsize = 0
+    spec.visual.quality.numslices = 12
+    spec.visual.quality.numstacks = 6
+    spec.visual.headlight.ambient = [0.35, 0.35, 0.35]
+    spec.visual.headlight.diffuse = [0.35, 0.35, 0.35]
+    spec.visual.headlight.specular = [0.0, 0.0, 0.0]
+    for name, rgb1, rgb2 in (("tile", [0.9, 0.9, 0.9], [0.72, 0.72, 0.72]),):
+        tex = spec.add_texture()
+        tex.name = name
+        tex.type = mujoco.mjtTexture.mjTEXTURE_2D
+        tex.builtin = mujoco.mjtBuiltin.mjBUILTIN_CHECKER
+        tex.rgb1, tex.rgb2 = rgb1, rgb2
+        tex.width = tex.height = 64
+        mat = spec.add_material()
+        mat.name = name
+        mat.textures[int(mujoco.mjtTextureRole.mjTEXROLE_RGB)] = name
+        mat.texrepeat = [3.0, 3.0]  # 33 cm tiles
+        mat.texuniform = True
+    for i, direction in enumerate(([0.4, 0.25, -1.0], [-0.3, -0.5, -0.8])):
+        light = spec.worldbody.add_light()
+        light.name = f"sun{i}"
+        light.type = mujoco.mjtLightType.mjLIGHT_DIRECTIONAL
+        light.dir = direction
+        light.castshadow = False
+        light.diffuse = [0.45, 0.45, 0.45] if i == 0 else [0.25, 0.25, 0.25]
+        light.specular = [0.05, 0.05, 0.05]
+    cam = spec.worldbody.add_camera()
+    cam.name = "agent"
+    categories: list[int] = []
+    for room in house.rooms:
+        r = room.rect
+        floor = Part(
+            "box",
+            (r.center[0], r.center[1], -0.025),
+            (r.width / 2, r.depth / 2, 0.025),
+            room.floor_rgba,
+        )
+        _add_part(spec, floor, "tile" if room.floor_material == "tile" else "")
+        categories.append(-1)
+    ceiling = Part(
+        "box",
+        (house.width_m / 2, house.depth_m / 2, 2.525),
+        (house.width_m / 2, house.depth_m / 2, 0.025),
+        (0.93, 0.93, 0.91, 1.0),
+    )
+    for part in [ceiling, *house.walls]:
+        _add_part(spec, part)
+        categories.append(-1)
+    for obj in house.objects:
+        for part in obj.parts:
+            _add_part(spec, part)
+            categories.append(obj.category_id)
+    return spec, categories
+
+
+@dataclass
+class Frame:
+    """One rendered view: rgb u8[H, W, 3], depth_m f32[H, W] (0 = invalid), semantic i32[H, W]."""
+
+    rgb: np.ndarray
+    depth_m: np.ndarray
+    semantic: np.ndarray
+
+
+class HouseRenderer:
+    """Renders a house from the agent's camera; one EGL context, rebuilt scene per house.
+
+    `set_house` compiles a new scene (the GL context is kept); `render(x, y, yaw, tilt)`
+    returns a `Frame`. Not thread-safe; one renderer per process or per environment.
+    """
+
+    def __init__(self, camera: Camera) -> None:
+        from mujoco.rendering.classic import gl_context
+
+        # llvmpipe's rasteriser threads cost more than they save on small frames (measured: 460
+        # vs 370 frames/s at 128x128 on 2 cores, 92 vs 115 at 640x480); it reads this variable
+        # when the process creates its first GL context, and an explicit setting always wins
+        if camera.width * camera.height <= 256 * 256:
+            os.environ.setdefault("LP_NUM_THREADS", "0")
+        self.camera = camera
+        self._gl: Any = gl_context.GLContext(camera.width, camera.height)
+        self._gl.make_current()
+        self._rect = mujoco.MjrRect(0, 0, camera.width, camera.height)
+        self._rgb = np.empty((camera.height, camera.width, 3), np.uint8)
+        self._ids = np.empty((camera.height, camera.width, 3), np.uint8)
+        self._zbuf = np.empty((camera.height, camera.width), np.float32)
+        self._context: mujoco.MjrContext | None = None
+        self.house: House | None = None
+        self.model: mujoco.MjModel | None = None
+
+    def set_house(self, house: House) -> None:
+        spec, categories = build_spec(house, self.camera.width, self.camera.height)
+        model = spec.compile()
+        data = mujoco.MjData(model)
+        mujoco.mj_kinematics(model, data)
+        mujoco.mj_camlight(model, data)
+        self._gl.make_current()
+        if self._context is not None:
+            self._context.free()
+        self._context = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_100.value)
+        mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN.value, self._context)
+        self._context.readDepthMap = mujoco.mjtDepthMap.mjDEPTH_ZEROFAR
+        model.cam_fovy[0] = math.degrees(self.camera.vfov_rad)
+        scene = mujoco.MjvScene(model, maxgeom=model.ngeom + 16)
+        for flag in ("mjRND_SHADOW", "mjRND_REFLECTION", "mjRND_SKYBOX", "mjRND_HAZE", "mjRND_FOG"):
+            scene.flags[int(getattr(mujoco.mjtRndFlag, flag))] = 0
+        option = mujoco.MjvOption()
+        cam = mujoco.MjvCamera()
+        cam.type = mujoco.mjtCamera.mjCAMERA_FIXED
+        cam.fixedcamid = 0
+        # per-frame frustum culling (see `_cull`) needs each geom's bounding circle in the plane
+        size = model.geom_size
+        half_diag = np.where(
+            model.geom_type[:, None] == int(mujoco.mjtGeom.mjGEOM_BOX), size, size[:, [0, 0, 2]]
+        )
+        self._geom_xy = model.geom_pos[:, :2].copy()
+        self._geom_radius = np.hypot(
+            np.maximum(half_diag[:, 0], half_diag[:, 1]),
+            np.minimum(half_diag[:, 0], half_diag[:, 1]),
+        )
+        self._geom_radius = np.where(
+            model.geom_type == int(mujoco.mjtGeom.mjGEOM_ELLIPSOID),
+            np.max(size, axis=1),
+            self._geom_radius,
+        )
+        self._geom_category = np.asarray(categories, np.int32)
+        self._always = np.zeros(model.ngeom, bool)
+        self._always[: len(house.rooms) + 1] = True  # floors and ceiling: large, always in view
+        option.geomgroup[:] = 0
+        option.geomgroup[0] = 1
+        self.culling = True
+        self.house, self.model, self._data = house, model, data
+        self._scene, self._option, self._cam = scene, option, cam
+
+    def render(self, x_m: float, y_m: float, yaw_rad: float, tilt_rad: float = 0.0) -> Frame:
+        if self.model is None or self._context is None:
+            raise RuntimeError("HouseRenderer.render called before set_house")
+        cam = self.camera
+        self._data.cam_xpos[0] = (x_m, y_m, cam.height_m)
+        self._data.cam_xmat[0] = camera_rotation(yaw_rad, tilt_rad).ravel()
+        scene = self._scene
+        visible = self._cull(x_m, y_m, yaw_rad, tilt_rad)
+        self.model.geom_group[:] = np.where(visible, 0, 1)
+        mujoco.mjv_updateScene(
+            self.model,
+            self._data,
+            self._option,
+            None,
+            self._cam,
+            int(mujoco.mjtCatBit.mjCAT_ALL),
+            scene,
+        )
+        # the segmentation colour of a pixel is (scene geom index + 1); mjv_updateScene adds the
+        # visible geoms in model order, so scene index k is the k-th visible geom
+        ngeom = int(np.count_nonzero(visible))
+        if scene.ngeom != ngeom:
+            raise RuntimeError(f"scene has {scene.ngeom} geoms, expected {ngeom}")
+        lut = np.empty(ngeom + 1, np.int32)
+        lut[0] = -1
+        lut[1:] = self._geom_category[visible]
+        mujoco.mjr_render(self._rect, scene, self._context)
+        mujoco.mjr_readPixels(self._rgb, None, self._rect, self._context)
+        seg, idc = int(mujoco.mjtRndFlag.mjRND_SEGMENT), int(mujoco.mjtRndFlag.mjRND_IDCOLOR)
+        scene.flags[seg] = 1
+        scene.flags[idc] = 1
+        mujoco.mjr_render(self._rect, scene, self._context)
+        mujoco.mjr_readPixels(self._ids, self._zbuf, self._rect, self._context)
+        scene.flags[seg] = 0
+        scene.flags[idc] = 0
+        # OpenGL rows run bottom-up
+        rgb = np.ascontiguousarray(self._rgb[::-1])
+        ids = self._ids[::-1]
+        segid = ids[..., 0].astype(np.int32)
+        if ngeom >= 255:
+            segid |= ids[..., 1].astype(np.int32) << 8
+        semantic = lut[np.minimum(segid, ngeom)]
+        # reversed-Z depth buffer (1 at znear, 0 at infinity): z = f n / (b (f - n) + n)
+        zbuf = self._zbuf[::-1]
+        n, f = np.float32(Z_NEAR_M), np.float32(Z_FAR_M)
+        depth = (f * n) / (zbuf * (f - n) + n)
+        depth[(zbuf <= 0) | (depth < cam.min_depth_m) | (depth > cam.max_depth_m)] = 0.0
+        return Frame(rgb, depth.astype(np.float32, copy=False), semantic)
+
+    def _cull(self, x_m: float, y_m: float, yaw_rad: float, tilt_rad: float) -> np.ndarray:
+        """Geoms whose bounding circle meets the view frustum's horizontal wedge (conservative).
+
+        The frustum's projection onto the floor plane is the wedge spanned by its corner rays;
+        tilting widens it: half-angle atan(tan(hfov/2) / (cos|tilt| - sin|tilt| tan(vfov/2))).
+        """
+        if not self.culling:
+            return np.ones(len(self._geom_xy), bool)
+        cam = self.camera
+        t = abs(tilt_rad)
+        denom = math.cos(t) - math.sin(t) * math.tan(cam.vfov_rad / 2)
+        if denom <= 0.05:
+            return np.ones(len(self._geom_xy), bool)
+        half = math.atan(math.tan(cam.hfov_rad / 2) / denom) + math.radians(2.0)
+        rel = self._geom_xy - np.array([x_m, y_m])
+        dist = np.hypot(rel[:, 0], rel[:, 1])
+        bearing = np.arctan2(rel[:, 1], rel[:, 0]) - yaw_rad
+        bearing = np.abs((bearing + np.pi) % (2 * np.pi) - np.pi)
+        r = self._geom_radius + 0.02
+        spread = np.arcsin(np.minimum(1.0, r / np.maximum(dist, 1e-6)))
+        return self._always | (dist <= r + Z_NEAR_M) | (bearing - spread <= half)
+
+    def close(self) -> None:
+        if self._context is not None:
+            self._gl.make_current()
+            self._context.free()
+            self._context = None
+        if self._gl is not None:
+            self._gl.free()
+            self._gl = None
+
+    def __del__(self) -> None:
+        with contextlib.suppress(Exception):  # interpreter shutdown: GL may already be gone
+            self.close()

@@ -1,0 +1,75 @@
+"""A navigable scene: a generated house, its navigation grid, goal view points and geodesic fields.
+
+View points of an object are the navigable cells whose centre lies within `VIEW_POINT_RADIUS_M`
+(1.0 m) of the object's footprint (DESIGN section 3). Objects left without any view point (walled
+in by other furniture) are removed from the house, so every remaining ObjectNav object is a
+reachable goal. Distances in metres; axes as in `navigation`.
+"""
+
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from xgx.envs.objectnav.house import CATEGORIES, House, HouseObject, generate_house
+from xgx.envs.objectnav.navigation import AGENT_RADIUS_M, CELL_SIZE_M, NavGrid, build_nav_grid
+
+VIEW_POINT_RADIUS_M = 1.0
+
+
+@dataclass
+class Scene:
+    house: House
+    grid: NavGrid
+    _fields: dict[str, np.ndarray] = field(default_factory=dict, repr=False)
+
+    def view_points(self, obj: HouseObject) -> np.ndarray:
+        """bool (ny, nx): navigable cells within 1.0 m of `obj`."""
+        return self.grid.cells_near(obj.footprint, VIEW_POINT_RADIUS_M) & self.grid.navigable
+
+    def goal_mask(self, category: str) -> np.ndarray:
+        """bool (ny, nx): the view points of every instance of `category`."""
+        objects = self.house.objects_of(category)
+        if not objects:
+            raise ValueError(f"category {category!r} is not present in {self.house.scene_id}")
+        mask = np.zeros(self.grid.shape, bool)
+        for obj in objects:
+            mask |= self.view_points(obj)
+        return mask
+
+    def goal_field(self, category: str) -> np.ndarray:
+        """float64 (ny, nx): geodesic distance (m) to the nearest view point of `category`."""
+        if category not in self._fields:
+            self._fields[category] = self.grid.geodesic_field(self.goal_mask(category))
+        return self._fields[category]
+
+
+def build_scene(
+    house: House, agent_radius_m: float = AGENT_RADIUS_M, cell_size_m: float = CELL_SIZE_M
+) -> Scene:
+    """Grid the house; drop ObjectNav objects without view points, then grid again if needed."""
+    for _ in range(4):
+        grid = build_nav_grid(house.obstacle_rects(), house.bounds, agent_radius_m, cell_size_m)
+        scene = Scene(house, grid)
+        unreachable = [
+            o for o in house.objects if o.category is not None and not scene.view_points(o).any()
+        ]
+        if not unreachable:
+            return scene
+        drop = {id(o) for o in unreachable}
+        house.objects = [o for o in house.objects if id(o) not in drop]
+        for i, o in enumerate(house.objects):
+            o.object_id = i
+    return scene
+
+
+@functools.lru_cache(maxsize=8)
+def load_scene(seed: int) -> Scene:
+    """The scene of house `seed` with the default agent (cached: scenes are immutable in use)."""
+    return build_scene(generate_house(seed))
+
+
+def categories_in(scene: Scene) -> list[str]:
+    return [c for c in CATEGORIES if scene.house.objects_of(c)]

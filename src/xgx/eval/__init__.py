@@ -1,0 +1,1 @@
+"""Evaluation: metrics (`metrics`), the ObjectNav evaluation loop and reports (`objectnav`)."""
