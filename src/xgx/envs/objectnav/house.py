@@ -610,7 +610,7 @@ def _assign_kinds(rng: np.random.Generator, rects: list[Rect]) -> list[str]:
     return kinds
 
 
-def _wall_parts(rooms: list[Room], doors: list[Door], frame_rgba: RGBA) -> list[Part]:
+def wall_parts(rooms: list[Room], doors: list[Door], frame_rgba: RGBA) -> list[Part]:
     """Each room's 5 cm slabs along its four sides, with doorway gaps, lintels and frames."""
     t = WALL_HALF_THICKNESS_M
     h = WALL_HEIGHT_M
@@ -912,7 +912,7 @@ def generate_house(seed: int) -> House:
         else:
             floor = "wood"
         rooms.append(Room(i, kind, rect, _pick(rng, FLOORS[floor]), _pick(rng, PAINTS), floor))
-    walls = _wall_parts(rooms, doors, _pick(rng, WOODS))
+    walls = wall_parts(rooms, doors, _pick(rng, WOODS))
     house = House(seed, width, depth, rooms, doors, walls)
     placer = _Placer(rng, house, _door_keep_out(doors))
     for room in rooms:

@@ -1,0 +1,54 @@
+"""Metrics against hand-computed values (docs/metrics.md)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from xgx.eval import metrics
+
+
+def test_spl_soft_spl_scov() -> None:
+    assert metrics.spl(True, 4.0, 5.0) == pytest.approx(0.8)
+    assert metrics.spl(True, 4.0, 3.0) == pytest.approx(1.0)
+    assert metrics.spl(False, 4.0, 4.0) == 0.0
+    assert metrics.soft_spl(1.0, 4.0, 8.0) == pytest.approx(0.75 * 0.5)
+    assert metrics.soft_spl(6.0, 4.0, 8.0) == 0.0  # moved away: no progress
+    assert metrics.scov([True, True, False], [0.2, 0.4, 0.1], [0.2, 0.2, 0.1]) == pytest.approx(
+        (1 + 0.5 + 0) / 3
+    )
+
+
+def test_confidence_intervals() -> None:
+    m, lo, hi = metrics.mean_ci95([0.0, 1.0] * 50)
+    assert m == 0.5 and hi - m == pytest.approx(1.96 * np.std([0.0, 1.0] * 50, ddof=1) / 10)
+    p, lo, hi = metrics.wilson_ci95(100, 100)
+    assert p == 1.0 and hi == pytest.approx(1.0) and 0.95 < lo < 0.97
+
+
+def _room(n: int = 100) -> tuple[np.ndarray, np.ndarray]:
+    nav = np.ones((n, n), bool)
+    return nav, np.zeros_like(nav)
+
+
+def test_coverage_of_one_view_is_the_fov_wedge() -> None:
+    nav, occ = _room()  # 10 x 10 m of 0.1 m cells
+    hfov = math.radians(79)
+    cov = metrics.coverage(nav, occ, (0.0, 0.0), 0.1, [(5.0, 5.0, 0.0)], hfov, pool=1)
+    wedge = 0.5 * hfov * 3.2**2
+    assert cov * 100.0 == pytest.approx(wedge, rel=0.05)
+    # turning round in place covers the whole disc
+    spin = [(5.0, 5.0, k * math.radians(30)) for k in range(12)]
+    assert metrics.coverage(nav, occ, (0.0, 0.0), 0.1, spin, hfov, pool=1) * 100 == pytest.approx(
+        math.pi * 3.2**2, rel=0.03
+    )
+
+
+def test_coverage_respects_line_of_sight() -> None:
+    nav, occ = _room()
+    occ[:, 60] = True  # a wall across the room at x = 6.0-6.1 m
+    nav[:, 60] = False
+    seen = metrics.visible_cells(nav, occ, (0.0, 0.0), 0.1, (5.0, 5.0, 0.0), math.radians(79))
+    assert seen[50, 55] and not seen[50, 65] and not seen[:, 61:].any()
