@@ -17,6 +17,11 @@ from collections.abc import Callable, Sequence
 COMMANDS: dict[tuple[str, ...], tuple[str, str, str]] = {
     ("minigrid",): ("xgx.train_minigrid", "main", "train PPO / XGX on MiniGrid, evaluate, plot"),
     ("bench", "trainer"): ("xgx.algo.bench", "main", "PPO trainer throughput on MiniGrid"),
+    ("dataset", "make"): ("xgx.envs.objectnav.dataset", "make_main", "write ObjectNav episodes"),
+    ("dataset", "validate"): ("xgx.envs.objectnav.dataset", "validate_main", "check episodes"),
+    ("objectnav", "view"): ("xgx.envs.objectnav.view", "main", "PNG / MP4 of an ObjectNav episode"),
+    ("eval",): ("xgx.eval.objectnav", "main", "evaluate an agent on ObjectNav (JSONL + summary)"),
+    ("bench", "env"): ("xgx.envs.objectnav.bench", "main", "ObjectNav env and renderer throughput"),
 }
 
 

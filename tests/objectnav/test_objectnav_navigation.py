@@ -88,3 +88,21 @@ def test_kinematics_forward_turn_and_collision() -> None:
     slide = Motion(sliding=True)
     pose, hit = step_pose(grid, Pose(start.x_m, 1.0, math.radians(45)), MOVE_FORWARD, slide)
     assert hit and math.isclose(pose.x_m, start.x_m) and pose.y_m > 1.1
+
+
+def test_view_points_are_within_one_metre_and_not_behind_walls() -> None:
+    from conftest import box_object
+
+    from xgx.envs.objectnav.scene import build_scene
+
+    bed = box_object("bed", Rect(4.1, 0.5, 5.0, 1.5), 0.5)  # in room B, against the x = 4 wall
+    house = hand_made_house(ROOMS, [DOOR], [bed])
+    scene = build_scene(house)
+    vp = scene.view_points(bed)
+    assert vp.any()
+    xs, ys = scene.grid.centers()
+    jj, ii = np.meshgrid(np.arange(len(xs)), np.arange(len(ys)))
+    cx, cy = xs[jj[vp]], ys[ii[vp]]
+    assert (cx > 4.0).all()  # room A is within 1 m of the bed, but behind the wall
+    assert max(bed.footprint.distance_to(x, y) for x, y in zip(cx, cy, strict=True)) <= 1.0
+    assert scene.grid.is_navigable(3.6, 1.0) and not vp[scene.grid.cell_of(3.6, 1.0)]

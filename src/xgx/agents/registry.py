@@ -10,6 +10,7 @@ given as `--agent-option KEY=VALUE`. To add an agent, add one line to `AGENTS`:
 from __future__ import annotations
 
 import importlib
+from collections.abc import Callable
 from typing import Any, Protocol
 
 import numpy as np
@@ -57,11 +58,15 @@ class ForwardAgent:
         return 1
 
 
-def make_agent(name: str, env: Any, **options: Any) -> Agent:
-    """Build agent `name` for `env`; `options` go to its factory."""
+def factory(name: str) -> Callable[..., Agent]:
+    """The factory registered as `name` (imports its module)."""
     if name not in AGENTS:
         raise ValueError(f"unknown agent {name!r}; registered: {sorted(AGENTS)}")
     module, attr = AGENTS[name].split(":")
-    factory = getattr(importlib.import_module(module), attr)
-    agent: Agent = factory(env, **options)
-    return agent
+    found: Callable[..., Agent] = getattr(importlib.import_module(module), attr)
+    return found
+
+
+def make_agent(name: str, env: Any, **options: Any) -> Agent:
+    """Build agent `name` for `env`; `options` go to its factory."""
+    return factory(name)(env, **options)

@@ -1,7 +1,8 @@
 """A navigable scene: a generated house, its navigation grid, goal view points and geodesic fields.
 
 View points of an object are the navigable cells whose centre lies within `VIEW_POINT_RADIUS_M`
-(1.0 m) of the object's footprint (DESIGN section 3). Objects left without any view point (walled
+(1.0 m) of the object's footprint (DESIGN section 3) and whose straight line to the nearest point
+of the footprint crosses no wall (a cell behind a wall is not a place to see the object from). Objects left without any view point (walled
 in by other furniture) are removed from the house, so every remaining ObjectNav object is a
 reachable goal. Distances in metres; axes as in `navigation`.
 """
@@ -26,8 +27,32 @@ class Scene:
     _fields: dict[str, np.ndarray] = field(default_factory=dict, repr=False)
 
     def view_points(self, obj: HouseObject) -> np.ndarray:
-        """bool (ny, nx): navigable cells within 1.0 m of `obj`."""
-        return self.grid.cells_near(obj.footprint, VIEW_POINT_RADIUS_M) & self.grid.navigable
+        """bool (ny, nx): navigable cells within 1.0 m of `obj`, with no wall in between."""
+        grid = self.grid
+        near = grid.cells_near(obj.footprint, VIEW_POINT_RADIUS_M) & grid.navigable
+        ii, jj = np.nonzero(near)
+        c = grid.cell_size_m
+        px = grid.origin_xy[0] + (jj + 0.5) * c
+        py = grid.origin_xy[1] + (ii + 0.5) * c
+        f = obj.footprint
+        qx, qy = np.clip(px, f.x0, f.x1), np.clip(py, f.y0, f.y1)  # nearest point of the object
+        t = np.linspace(0.0, 1.0, int(np.ceil(VIEW_POINT_RADIUS_M / (0.4 * c))) + 1)[None, :]
+        sx = ((px[:, None] + (qx - px)[:, None] * t - grid.origin_xy[0]) / c).astype(int)
+        sy = ((py[:, None] + (qy - py)[:, None] * t - grid.origin_xy[1]) / c).astype(int)
+        walls = self.wall_mask()
+        blocked = walls[sy.clip(0, grid.shape[0] - 1), sx.clip(0, grid.shape[1] - 1)].any(axis=1)
+        out = np.zeros(grid.shape, bool)
+        out[ii[~blocked], jj[~blocked]] = True
+        return out
+
+    def wall_mask(self) -> np.ndarray:
+        """bool (ny, nx): cells whose centre lies inside a wall (or door frame) footprint."""
+        if "walls" not in self._fields:
+            mask = np.zeros(self.grid.shape, bool)
+            for rect in self.house.wall_rects():
+                mask |= self.grid.cells_near(rect, 1e-6)
+            self._fields["walls"] = mask
+        return self._fields["walls"]
 
     def goal_mask(self, category: str) -> np.ndarray:
         """bool (ny, nx): the view points of every instance of `category`."""
@@ -41,6 +66,8 @@ class Scene:
 
     def goal_field(self, category: str) -> np.ndarray:
         """float64 (ny, nx): geodesic distance (m) to the nearest view point of `category`."""
+        if category not in CATEGORIES:
+            raise ValueError(f"unknown object category {category!r}; expected one of {CATEGORIES}")
         if category not in self._fields:
             self._fields[category] = self.grid.geodesic_field(self.goal_mask(category))
         return self._fields[category]
