@@ -52,7 +52,9 @@ class ObjectNavEnv(gym.Env):
     The agent (a cylinder of radius 0.18 m with an RGB-D camera at 0.88 m) starts somewhere in a
     house generated from the episode's scene seed and must call STOP within 0.1 m (geodesic) of
     a view point of the goal category: a navigable cell within 1.0 m of an instance. Episodes
-    come from a Habitat-style dataset (`xgx.envs.objectnav.dataset`).
+    come from a Habitat-style dataset (`xgx.envs.objectnav.dataset`): `dataset_path`, an explicit
+    `episodes` list, or the cached default of `split` (`last_mile=True`: starts within 2.5 m of
+    the goal with the goal in view, for the exploitation module).
 
     ## Action Space
     `Discrete(6)`: 0 stop, 1 move_forward (0.25 m), 2 turn_left (30 deg), 3 turn_right (30 deg),
@@ -95,9 +97,14 @@ class ObjectNavEnv(gym.Env):
         episode_order: str = "sequential",
         compute_coverage: bool = True,
         render_mode: str | None = None,
+        last_mile: bool = False,
     ) -> None:
         if episodes is None:
-            path = dataset_path if dataset_path is not None else str(ds.default_split(split))
+            path = (
+                dataset_path
+                if dataset_path is not None
+                else str(ds.default_split(split, last_mile))
+            )
             episodes = ds.load(path)
             self.dataset_path: str | None = path
         else:
