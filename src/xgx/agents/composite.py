@@ -1,0 +1,164 @@
+"""The composite XGX agent: explorer + phase switch + exploitation module (paper Fig. 2).
+
+Every step the explorer acts first (so a recurrent explorer's state advances on every step,
+exploit steps included, DESIGN section 6), the switch decides the phase from the goal mask and
+depth, and in the exploit phase the exploit module's action replaces the explorer's unless the
+module returns None (counted as a fallback). The goal mask comes from a segmenter
+(`predict(rgb, depth) -> (H, W) category ids, -1 other`) or, by default, from the ground-truth
+`semantic` observation. Camera tilt is tracked from the executed look_up / look_down actions
+(the robot knows its own commands). Works with any explorer with `reset()` and `act(obs)`;
+an explorer that has `observe(action)` is told the executed action.
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+import numpy as np
+
+from xgx.exploit.camera import PinholeCamera
+from xgx.exploit.module import ExploitConfig, ExploitModule
+from xgx.exploit.switch import PhaseSwitch, SwitchConfig
+
+LOOK_UP, LOOK_DOWN = 4, 5
+
+
+class Explorer(Protocol):
+    def reset(self) -> None: ...
+
+    def act(self, obs: dict[str, np.ndarray]) -> int: ...
+
+
+class Segmenter(Protocol):
+    def predict(self, rgb: np.ndarray, depth: np.ndarray) -> np.ndarray: ...
+
+
+@dataclass
+class TiltTracker:
+    """Camera tilt (radians, positive up) from the executed look actions."""
+
+    initial_rad: float = 0.0
+    step_rad: float = np.radians(30.0)
+    max_rad: float = np.radians(60.0)
+    tilt_rad: float = 0.0
+
+    def reset(self) -> None:
+        self.tilt_rad = self.initial_rad
+
+    def observe(self, action: int) -> None:
+        if action in (LOOK_UP, LOOK_DOWN):
+            sign = 1.0 if action == LOOK_UP else -1.0
+            self.tilt_rad = float(
+                np.clip(self.tilt_rad + sign * self.step_rad, -self.max_rad, self.max_rad)
+            )
+
+
+@dataclass
+class StepLog:
+    """Per-step record of the last episode (for viewers and failure analysis)."""
+
+    phases: list[str] = field(default_factory=list)
+    """'explore', 'exploit' or 'fallback' (exploit phase, module returned None)"""
+    goal_distance_m: list[float] = field(default_factory=list)
+
+
+class CompositeAgent:
+    """XGX's decomposed agent; `teacher` is True on the steps the exploit module chose."""
+
+    def __init__(
+        self,
+        explorer: Explorer,
+        camera: PinholeCamera,
+        switch: SwitchConfig | None = None,
+        exploit: ExploitConfig | None = None,
+        segmenter: Segmenter | None = None,
+        tilt: TiltTracker | None = None,
+    ) -> None:
+        self.explorer = explorer
+        self.switch = PhaseSwitch(switch)
+        self.exploit = ExploitModule(camera, exploit)
+        self.segmenter = segmenter
+        self.tilt = tilt or TiltTracker()
+        self.teacher = False
+        self.stats: Counter[str] = Counter()
+        self.log = StepLog()
+
+    def reset(self) -> None:
+        self.explorer.reset()
+        self.switch.reset()
+        self.exploit.reset()
+        self.tilt.reset()
+        self.teacher = False
+        self.log = StepLog()
+
+    def goal_mask(self, obs: dict[str, Any]) -> np.ndarray:
+        goal = int(np.asarray(obs["objectgoal"]).reshape(-1)[0])
+        semantic = (
+            obs["semantic"]
+            if self.segmenter is None
+            else self.segmenter.predict(obs["rgb"], obs["depth"])
+        )
+        return np.asarray(semantic) == goal
+
+    def act(self, obs: dict[str, Any]) -> int:
+        explore_action = int(self.explorer.act(obs))
+        mask = self.goal_mask(obs)
+        was_exploiting = self.switch.exploiting
+        exploiting = self.switch.update(mask, obs["depth"])
+        action, phase = explore_action, "explore"
+        if exploiting:
+            if not was_exploiting:
+                self.exploit.reset()  # a new exploit phase starts a new local map
+            planned = self.exploit.act(obs, mask, self.tilt.tilt_rad)
+            if planned is None:
+                phase = "fallback"
+            else:
+                action, phase = int(planned), "exploit"
+        self.teacher = phase == "exploit"
+        self.stats[phase] += 1
+        self.log.phases.append(phase)
+        self.log.goal_distance_m.append(self.switch.last.distance_m)
+        self.tilt.observe(action)
+        observe = getattr(self.explorer, "observe", None)
+        if observe is not None:
+            observe(action)
+        return action
+
+
+class ScanExplorer:
+    """A trivial explorer that turns on the spot (used for last-mile evaluation)."""
+
+    def reset(self) -> None:
+        pass
+
+    def act(self, obs: dict[str, np.ndarray]) -> int:
+        return 2  # turn_left
+
+
+def camera_of(env: Any) -> PinholeCamera:
+    return PinholeCamera.from_spec(env.unwrapped.camera)
+
+
+def tilt_of(env: Any) -> TiltTracker:
+    motion = env.unwrapped.motion
+    initial = float(env.unwrapped.camera.tilt_rad)
+    return TiltTracker(initial, float(motion.tilt_step_rad), float(motion.max_tilt_rad), initial)
+
+
+def exploit_lastmile(env: Any, **options: Any) -> CompositeAgent:
+    """`--agent exploit_lastmile`: the exploit module with a turning explorer. Options:
+    `delta_m`, `min_goal_fraction`, `stop_distance_m` (floats)."""
+    switch = SwitchConfig()
+    exploit = ExploitConfig()
+    for key, value in options.items():
+        if hasattr(switch, key):
+            setattr(switch, key, type(getattr(switch, key))(value))
+        elif hasattr(exploit.planner, key):
+            setattr(exploit.planner, key, type(getattr(exploit.planner, key))(value))
+        elif hasattr(exploit, key):
+            setattr(exploit, key, type(getattr(exploit, key))(value))
+        else:
+            raise ValueError(f"exploit_lastmile: unknown option {key!r}")
+    return CompositeAgent(ScanExplorer(), camera_of(env), switch, exploit, tilt=tilt_of(env))
