@@ -93,8 +93,8 @@ def summarise(
 
 
 def plot_returns(results: list[dict[str, Any]], path: Path, title: str = "") -> Path:
-    """Training return vs frames: one line per algorithm (mean over seeds) and its min-max band,
-    drawn from the first update whose return window is full in every seed."""
+    """Training return vs frames: one line per algorithm (mean over seeds) and its min-max band;
+    faded and dashed until the return window is full in every seed."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -105,23 +105,26 @@ def plot_returns(results: list[dict[str, Any]], path: Path, title: str = "") -> 
         runs = [r for r in results if r["algo"] == algo]
         length = min(len(r["curve"]) for r in runs)
         frames = np.array([row["frames"] for row in runs[0]["curve"][:length]])
-        # NaN until the return window is full (early windows hold only short, high-return episodes)
-        ys = np.array(
-            [
-                [
-                    row["train_return"] if row.get("window_full", 1) else np.nan
-                    for row in r["curve"][:length]
-                ]
-                for r in runs
-            ]
-        )
+        ys = np.array([[row["train_return"] for row in r["curve"][:length]] for r in runs])
+        full = np.array(
+            [[row.get("window_full", 1) for row in r["curve"][:length]] for r in runs]
+        ).all(0)
         color = COLORS.get(algo)
-        with np.errstate(all="ignore"):
-            mean, low, high = ys.mean(0), ys.min(0), ys.max(0)
-        ax.plot(frames, mean, color=color, label=f"{algo.upper()} ({len(runs)} seeds)")
-        ax.fill_between(frames, low, high, color=color, alpha=0.2)
+        mean, low, high = ys.mean(0), ys.min(0), ys.max(0)
+        # before every seed has 100 finished episodes the window over-represents short (successful)
+        # episodes: drawn faded, and not used for "frames to 0.9"
+        early = ~full
+        early[1:] |= ~full[:-1]  # include the first full point so the two parts join
+        ax.plot(np.where(early, frames, np.nan), mean, color=color, alpha=0.35, linestyle="--")
+        ax.plot(
+            np.where(full, frames, np.nan),
+            mean,
+            color=color,
+            label=f"{algo.upper()} ({len(runs)} seeds)",
+        )
+        ax.fill_between(frames, low, high, where=full, color=color, alpha=0.2)
     ax.set_xlabel("frames (environment steps)")
-    ax.set_ylabel("training return")
+    ax.set_ylabel("training return (last 100 episodes)")
     ax.set_ylim(-0.02, 1.0)
     ax.set_title(title)
     ax.grid(alpha=0.3)

@@ -1,0 +1,21 @@
+#!/usr/bin/env bash
+# Ablations behind results/minigrid/ablations.md (3 seeds, 500k frames each, resumable):
+#  1. teacher forcing on LavaCrossing: old log-prob of the sampled explore action (released code)
+#     and teacher steps masked out of the policy loss, against the paper's default;
+#  2. advantage normalisation off on Empty, for PPO and XGX (the PPO collapse after solving).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+JOBS=${JOBS:-2}
+FRAMES=${FRAMES:-500000}
+run() {  # out-dir env algo... -- extra options
+  local out=$1 env=$2; shift 2
+  .venv/bin/xgx minigrid --env "$env" --seeds 0 1 2 --frames "$FRAMES" --jobs "$JOBS" \
+    --out-dir "$out" --resume "$@"
+}
+run runs/ablate/lava_sampled lava --algo xgx --run.ppo.teacher-logprob sampled
+run runs/ablate/lava_masked lava --algo xgx --run.ppo.mask-teacher
+run runs/ablate/empty_noadvnorm empty --algo ppo xgx --run.ppo.no-normalize-advantages
+for d in runs/ablate/*/; do
+  .venv/bin/python benchmarks/minigrid_table.py --runs "$d" --out "results/minigrid/ablations/$(basename "$d")" \
+    --command "benchmarks/minigrid_ablations.sh ($(basename "$d"))"
+done
