@@ -128,13 +128,23 @@ class CompositeAgent:
 
 
 class ScanExplorer:
-    """A trivial explorer that turns on the spot (used for last-mile evaluation)."""
+    """The last-mile benchmark's explorer: turns on the spot for one full rotation (to find the
+    goal again), then calls STOP (gives up) rather than spinning until the step limit."""
+
+    def __init__(self, turns_before_stop: int = 12) -> None:
+        self.turns_before_stop = turns_before_stop
+        self._turns = 0
 
     def reset(self) -> None:
-        pass
+        self._turns = 0
 
     def act(self, obs: dict[str, np.ndarray]) -> int:
-        return 2  # turn_left
+        self._turns += 1
+        return 2 if self._turns <= self.turns_before_stop else 0  # turn_left, then stop
+
+    def observe(self, action: int) -> None:
+        if action != 2:  # the exploit module moved: start a fresh rotation next time
+            self._turns = 0
 
 
 def camera_of(env: Any) -> PinholeCamera:
