@@ -84,6 +84,7 @@ class CompositeAgent:
         self.teacher = False
         self.stats: Counter[str] = Counter()
         self.log = StepLog()
+        self._episode_reasons: Counter[str] = Counter()
 
     def reset(self) -> None:
         self.explorer.reset()
@@ -92,6 +93,19 @@ class CompositeAgent:
         self.tilt.reset()
         self.teacher = False
         self.log = StepLog()
+        self._episode_reasons = Counter()
+
+    def episode_info(self) -> dict[str, Any]:
+        """Per-episode facts for records and failure analysis (merged into eval records)."""
+        phases = self.log.phases
+        return {
+            "exploit_steps": phases.count("exploit"),
+            "fallback_steps": phases.count("fallback"),
+            "explore_steps": phases.count("explore"),
+            "switched": "exploit" in phases or "fallback" in phases,
+            "last_phase": phases[-1] if phases else None,
+            "exploit_reasons": dict(self._episode_reasons),
+        }
 
     def goal_mask(self, obs: dict[str, Any]) -> np.ndarray:
         goal = int(np.asarray(obs["objectgoal"]).reshape(-1)[0])
@@ -112,6 +126,8 @@ class CompositeAgent:
             if not was_exploiting:
                 self.exploit.reset()  # a new exploit phase starts a new local map
             planned = self.exploit.act(obs, mask, self.tilt.tilt_rad)
+            if self.exploit.last is not None:
+                self._episode_reasons[self.exploit.last.reason] += 1
             if planned is None:
                 phase = "fallback"
             else:
