@@ -76,7 +76,7 @@ def render_steps_per_s(resolution: str, steps: int, seed: int = 0) -> float:
 
     env = _env(resolution)
     env.reset(seed=seed)
-    renderer = env._renderer
+    renderer = env.renderer
     rng = np.random.default_rng(seed)
     pose, poses = env.pose, []
     for a in rng.choice(6, size=steps, p=ACTION_PROBS):

@@ -149,6 +149,12 @@ class ObjectNavEnv(gym.Env):
         assert self.scene is not None, "call reset() first"
         return self.scene.grid
 
+    @property
+    def renderer(self) -> HouseRenderer:
+        """The MuJoCo renderer showing the current scene (created at the first reset)."""
+        assert self._renderer is not None, "call reset() first"
+        return self._renderer
+
     def distance_to_goal(self) -> float:
         """Geodesic distance (m) from the agent to the nearest goal view point."""
         return self.grid.sample(self.goal_field, self.pose.x_m, self.pose.y_m)

@@ -33,7 +33,7 @@ DOOR_WIDTH_M = (0.9, 1.1)
 DOOR_HEIGHT_M = 2.05
 MIN_ROOM_SIDE_M = 2.4
 GRID_SNAP_M = 0.05  # walls and doors on the navigation grid's lines
-GENERATOR_VERSION = 2  # bump when the same seed starts giving a different house
+GENERATOR_VERSION = 3  # bump when the same seed starts giving a different house (names caches)
 
 RGBA = tuple[float, float, float, float]
 
@@ -224,6 +224,8 @@ FABRICS: list[RGBA] = [
     (0.45, 0.32, 0.25, 1),
     (0.78, 0.60, 0.20, 1),
     (0.25, 0.25, 0.28, 1),
+    (0.18, 0.45, 0.16, 1),  # the greens of plant leaves, on purpose
+    (0.25, 0.55, 0.22, 1),
 ]
 PAINTS: list[RGBA] = [
     (0.92, 0.92, 0.90, 1),
@@ -235,14 +237,15 @@ PAINTS: list[RGBA] = [
     (0.75, 0.70, 0.85, 1),
 ]
 WHITES: list[RGBA] = [(0.95, 0.95, 0.95, 1), (0.90, 0.90, 0.86, 1), (0.85, 0.87, 0.90, 1)]
-DARKS: list[RGBA] = [(0.08, 0.08, 0.09, 1), (0.15, 0.15, 0.17, 1), (0.25, 0.25, 0.27, 1)]
+SCREEN: RGBA = (0.05, 0.07, 0.12, 1.0)
+DARKS: list[RGBA] = [(0.08, 0.08, 0.09, 1), (0.15, 0.15, 0.17, 1), (0.25, 0.25, 0.27, 1), SCREEN]
 FLOORS: dict[str, list[RGBA]] = {
     "wood": [(0.60, 0.45, 0.30, 1), (0.48, 0.34, 0.22, 1), (0.72, 0.60, 0.45, 1)],
     "tile": [(0.85, 0.85, 0.82, 1), (0.70, 0.72, 0.75, 1), (0.80, 0.74, 0.66, 1)],
     "carpet": [(0.50, 0.45, 0.42, 1), (0.35, 0.40, 0.48, 1), (0.55, 0.52, 0.40, 1)],
 }
-GREENS: list[RGBA] = [(0.18, 0.45, 0.16, 1), (0.25, 0.55, 0.22, 1), (0.12, 0.35, 0.18, 1)]
-POTS: list[RGBA] = [(0.70, 0.38, 0.25, 1), (0.90, 0.90, 0.88, 1), (0.30, 0.30, 0.32, 1)]
+GREENS: list[RGBA] = [(0.18, 0.45, 0.16, 1), (0.25, 0.55, 0.22, 1)]
+POTS: list[RGBA] = [(0.70, 0.55, 0.36, 1), WHITES[1], DARKS[2]]  # shared with furniture
 
 
 def _pick(rng: np.random.Generator, items: list[RGBA]) -> RGBA:
@@ -348,8 +351,8 @@ def build_plant(rng: np.random.Generator, w: float, d: float) -> tuple[list[_Loc
     top = float(rng.uniform(0.8, 1.4))
     parts = [
         _cyl(0, 0, 0, pot_h, r, pot),
-        _cyl(0, 0, pot_h, pot_h + 0.02, r - 0.02, (0.25, 0.17, 0.1, 1)),
-        _cyl(0, 0, pot_h, top - 0.15, 0.025, (0.35, 0.25, 0.12, 1)),
+        _cyl(0, 0, pot_h, pot_h + 0.02, r - 0.02, WOODS[3]),
+        _cyl(0, 0, pot_h, top - 0.15, 0.025, WOODS[1]),
         _ell(0, 0, top - 0.2, r + 0.1, r + 0.1, 0.22, leaf),
         _ell(0.05, -0.04, pot_h + 0.3, r + 0.12, r + 0.06, 0.14, leaf),
     ]
@@ -358,7 +361,7 @@ def build_plant(rng: np.random.Generator, w: float, d: float) -> tuple[list[_Loc
 
 def build_tv(rng: np.random.Generator, w: float, d: float) -> tuple[list[_Local], float]:
     """A screen on a small stand; stands on a cabinet or desk (`z` offset applied by the caller)."""
-    frame, screen = _pick(rng, DARKS), (0.05, 0.07, 0.12, 1.0)
+    frame, screen = _pick(rng, DARKS), SCREEN
     h = 0.56 * w
     return [
         _box(0, 0, 0.01, 0.15, 0.08, 0.01, frame),
@@ -567,27 +570,31 @@ def _room_of_door(
     return (found[0], found[1])
 
 
+def shared_wall(a: Rect, b: Rect) -> tuple[str, float, float, float] | None:
+    """The wall line two rooms share, as (axis, coord, lo, hi), or None if they do not touch."""
+    if a.x1 == b.x0 or a.x0 == b.x1:
+        return ("x", a.x1 if a.x1 == b.x0 else a.x0, max(a.y0, b.y0), min(a.y1, b.y1))
+    if a.y1 == b.y0 or a.y0 == b.y1:
+        return ("y", a.y1 if a.y1 == b.y0 else a.y0, max(a.x0, b.x0), min(a.x1, b.x1))
+    return None
+
+
 def _extra_doors(
     rng: np.random.Generator, rects: list[Rect], doors: list[Door], p_extra: float
 ) -> list[Door]:
+    """A second doorway between some neighbouring rooms not yet connected directly (loops)."""
     pairs = {tuple(sorted(d.rooms)) for d in doors}
     extra: list[Door] = []
     for i, a in enumerate(rects):
         for j in range(i + 1, len(rects)):
-            b = rects[j]
-            if (i, j) in pairs or rng.random() > p_extra:
+            wall = shared_wall(a, rects[j])
+            if (i, j) in pairs or rng.random() > p_extra or wall is None:
                 continue
-            for axis, coord, s0, s1 in (
-                ("x", a.x1, max(a.y0, b.y0), min(a.y1, b.y1)) if a.x1 == b.x0 else ("", 0, 0, 0),
-                ("x", a.x0, max(a.y0, b.y0), min(a.y1, b.y1)) if a.x0 == b.x1 else ("", 0, 0, 0),
-                ("y", a.y1, max(a.x0, b.x0), min(a.x1, b.x1)) if a.y1 == b.y0 else ("", 0, 0, 0),
-                ("y", a.y0, max(a.x0, b.x0), min(a.x1, b.x1)) if a.y0 == b.y1 else ("", 0, 0, 0),
-            ):
-                if axis and s1 - s0 >= 2.0:
-                    width = _snap(float(rng.uniform(*DOOR_WIDTH_M)))
-                    start = _snap(float(rng.uniform(s0 + 0.4, s1 - 0.4 - width)))
-                    extra.append(Door(axis, coord, start, start + width, (i, j)))
-                    break
+            axis, coord, s0, s1 = wall
+            if s1 - s0 >= 2.0:
+                width = _snap(float(rng.uniform(*DOOR_WIDTH_M)))
+                start = _snap(float(rng.uniform(s0 + 0.4, s1 - 0.4 - width)))
+                extra.append(Door(axis, coord, start, start + width, (i, j)))
     return extra
 
 
@@ -842,6 +849,8 @@ def _furnish(placer: _Placer, room: Room) -> None:
             p.free_standing("coffee_table", room, margin_m=0.8)
         if rng.random() < 0.6:
             p.against_wall("armchair", room)
+        if rng.random() < 0.4:
+            p.against_wall("chair", room)
         if rng.random() < 0.5:
             p.against_wall("shelf", room)
     elif kind == "kitchen":
@@ -892,14 +901,18 @@ def _door_keep_out(doors: list[Door]) -> list[Rect]:
 
 def generate_house(seed: int) -> House:
     """The house of `seed` (deterministic: same seed, same house, on any machine)."""
-    rng = np.random.default_rng([GENERATOR_VERSION, seed])
+    rng = np.random.default_rng(seed)
     n_rooms = int(rng.integers(3, 9))
     area = n_rooms * float(rng.uniform(11.0, 17.0))
     aspect = float(rng.uniform(0.7, 1.4))
-    width = max(_snap(math.sqrt(area * aspect)), 2 * MIN_ROOM_SIDE_M + 0.2)
-    depth = max(_snap(area / width), 2 * MIN_ROOM_SIDE_M + 0.2)
-    bounds = Rect(0.0, 0.0, width, depth)
-    rects, raw_doors = _split_rooms(rng, bounds, n_rooms)
+    while True:  # grow the footprint until the partition reaches n_rooms (rarely needed)
+        width = max(_snap(math.sqrt(area * aspect)), 2 * MIN_ROOM_SIDE_M + 0.2)
+        depth = max(_snap(area / width), 2 * MIN_ROOM_SIDE_M + 0.2)
+        bounds = Rect(0.0, 0.0, width, depth)
+        rects, raw_doors = _split_rooms(rng, bounds, n_rooms)
+        if len(rects) == n_rooms:
+            break
+        area *= 1.15
     doors = [Door(a, c, lo, hi, _room_of_door(rects, a, c, lo, hi)) for a, c, lo, hi in raw_doors]
     doors += _extra_doors(rng, rects, doors, p_extra=0.25)
     kinds = _assign_kinds(rng, rects)

@@ -4,7 +4,8 @@ View points of an object are the navigable cells whose centre lies within `VIEW_
 (1.0 m) of the object's footprint (DESIGN section 3) and whose straight line to the nearest point
 of the footprint crosses no wall (a cell behind a wall is not a place to see the object from). Objects left without any view point (walled
 in by other furniture) are removed from the house, so every remaining ObjectNav object is a
-reachable goal. Distances in metres; axes as in `navigation`.
+reachable goal; furniture that walls a doorway off is removed too, so every room stays reachable.
+Distances in metres; axes as in `navigation`.
 """
 
 from __future__ import annotations
@@ -76,20 +77,43 @@ class Scene:
 def build_scene(
     house: House, agent_radius_m: float = AGENT_RADIUS_M, cell_size_m: float = CELL_SIZE_M
 ) -> Scene:
-    """Grid the house; drop ObjectNav objects without view points, then grid again if needed."""
-    for _ in range(4):
+    """Grid the house, keeping every doorway reachable and every ObjectNav object viewable.
+
+    Furniture can wall off a doorway's clearance from the rest of its room; then the obstacle
+    nearest that doorway is removed and the house gridded again. ObjectNav objects left without
+    view points are removed the same way.
+    """
+    for _ in range(4 * len(house.objects) + 1):
         grid = build_nav_grid(house.obstacle_rects(), house.bounds, agent_radius_m, cell_size_m)
         scene = Scene(house, grid)
-        unreachable = [
+        cut_off = [d for d in house.doors if not grid.is_navigable(*d.center)]
+        if cut_off:
+            rooms = {r for d in cut_off for r in d.rooms}
+            near = [o for o in house.objects if o.obstacle and o.room in rooms]
+            if not near:
+                raise RuntimeError(f"{house.scene_id}: doorways {cut_off} are not passable")
+            gaps = [min(o.footprint.distance_to(*d.center) for d in cut_off) for o in near]
+            _remove(house, [near[int(np.argmin(gaps))]])
+            continue
+        unviewable = [
             o for o in house.objects if o.category is not None and not scene.view_points(o).any()
         ]
-        if not unreachable:
+        if not unviewable:
             return scene
-        drop = {id(o) for o in unreachable}
-        house.objects = [o for o in house.objects if id(o) not in drop]
-        for i, o in enumerate(house.objects):
-            o.object_id = i
-    return scene
+        _remove(house, unviewable)
+    raise RuntimeError(f"{house.scene_id}: could not make every doorway reachable")
+
+
+def _remove(house: House, objects: list[HouseObject]) -> None:
+    """Remove `objects` and whatever stands on them; renumber the rest."""
+    drop = {id(o) for o in objects}
+    for base in objects:
+        for o in house.objects:
+            if not o.obstacle and base.footprint.contains(o.footprint) and o.room == base.room:
+                drop.add(id(o))
+    house.objects = [o for o in house.objects if id(o) not in drop]
+    for i, o in enumerate(house.objects):
+        o.object_id = i
 
 
 @functools.lru_cache(maxsize=8)

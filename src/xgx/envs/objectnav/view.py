@@ -364,10 +364,9 @@ def main(argv: list[str]) -> int:
     )
     written = [str(out)]
     if cfg.gallery:
-        assert env._renderer is not None
         gallery = out.with_name(out.stem + "_gallery.png")
         gallery_figure(
-            scene, env._renderer, gallery, f"{scene.house.scene_id}: one instance per category"
+            scene, env.renderer, gallery, f"{scene.house.scene_id}: one instance per category"
         )
         written.append(str(gallery))
     if cfg.video:
