@@ -78,3 +78,14 @@ def test_view_writes_png_and_video(small_dataset: str, tmp_path) -> None:  # typ
     )
     assert png.stat().st_size > 10_000
     assert png.with_suffix(".mp4").stat().st_size > 1_000
+
+
+def test_bench_env_reports_rates(capsys) -> None:  # type: ignore[no-untyped-def]
+    assert (
+        main(["bench", "env", "--resolution", "128", "--steps", "60", "--houses", "1", "--json"])
+        == 0
+    )
+    result = json.loads(capsys.readouterr().out)
+    assert result["steps_per_s"] > 0 and result["render_steps_per_s"] > 0
+    assert result["house_build_s"]["total_max"] < 2.0
+    assert result["command"].startswith("xgx bench env") and len(result["load_average_before"]) == 3

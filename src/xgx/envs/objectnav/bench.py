@@ -93,8 +93,12 @@ def render_steps_per_s(resolution: str, steps: int, seed: int = 0) -> float:
 
 
 def _worker(args: tuple[str, int, int, Any]) -> float:
+    from xgx.envs.objectnav.render import camera_preset
+
     resolution, steps, seed, barrier = args
-    os.environ.setdefault("LP_NUM_THREADS", "1")
+    cam = camera_preset(resolution)
+    # one rasteriser per process (DESIGN section 3); small frames draw fastest without threads
+    os.environ.setdefault("LP_NUM_THREADS", "0" if cam.width * cam.height <= 256 * 256 else "1")
     env = _env(resolution)
     rng = np.random.default_rng(seed)
     env.reset(seed=seed)
