@@ -1,0 +1,128 @@
+"""The ObjectNav exploration policy (PIRLNav design, paper section "Exploration Module").
+
+Observations (DESIGN section 2), batched (B, ...): `rgb` uint8 (B, H, W, 3), optional `depth`
+float32 (B, H, W, 1) metres, `objectgoal` int64 (B, 1), `gps` float32 (B, 2) metres, `compass`
+float32 (B, 1) radians. The encoder resizes the image to the preset's resolution, runs a
+GroupNorm ResNet, and concatenates a linear projection of its features with embeddings of the
+goal category, GPS and compass (as cos/sin); the previous action is embedded by
+`RecurrentActorCritic`. Presets:
+
+- `paper`: ResNet-50 at half width, 256x256 RGB, GRU 2 x 2048 (the paper's size; for GPUs).
+- `cpu`: ResNet-9 at base width 16, 128x128 RGB-D, GRU 1 x 256, small enough to train on 2 CPU
+  cores; depth is added because at this resolution and budget it is the cheapest cue for free
+  space (the paper's agent sees RGB only).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import torch
+from torch import nn
+from torch.nn import functional as F
+
+from xgx.policy.actor_critic import RecurrentActorCritic
+from xgx.policy.resnet import ResNetEncoder
+
+NUM_CATEGORIES = 6
+NUM_ACTIONS = 6
+
+
+@dataclass
+class PolicyConfig:
+    """Architecture of the ObjectNav explorer."""
+
+    arch: str = "resnet9"
+    """ResNet variant: resnet9, resnet18, resnet50"""
+    base_planes: int = 16
+    """width of the first ResNet stage"""
+    image_hw: tuple[int, int] = (128, 128)
+    """resolution the encoder sees (inputs are resized)"""
+    use_depth: bool = True
+    """add metric depth as a fourth input channel"""
+    max_depth_m: float = 10.0
+    """depth is divided by this"""
+    visual_features: int = 512
+    """width of the projected visual features"""
+    compressed_features: int = 512
+    """size of the ResNet's compressed output (channels x h x w)"""
+    embed_dim: int = 32
+    """width of the goal, GPS, compass and previous-action embeddings"""
+    hidden_size: int = 256
+    """GRU width"""
+    num_layers: int = 1
+    """GRU layers"""
+
+
+def paper_preset() -> PolicyConfig:
+    return PolicyConfig(
+        arch="resnet50",
+        base_planes=32,
+        image_hw=(256, 256),
+        use_depth=False,
+        compressed_features=2048,
+        hidden_size=2048,
+        num_layers=2,
+    )
+
+
+def cpu_preset() -> PolicyConfig:
+    return PolicyConfig()
+
+
+PRESETS = {"paper": paper_preset, "cpu": cpu_preset}
+
+
+class ObjectNavEncoder(nn.Module):
+    """Dict of observations -> (B, feature_dim) features."""
+
+    def __init__(self, cfg: PolicyConfig) -> None:
+        super().__init__()
+        self.cfg = cfg
+        self.visual = ResNetEncoder(
+            4 if cfg.use_depth else 3,
+            cfg.image_hw,
+            cfg.arch,
+            cfg.base_planes,
+            target_features=cfg.compressed_features,
+        )
+        visual_in = math.prod(self.visual.output_shape)
+        self.visual_fc = nn.Sequential(
+            nn.Flatten(), nn.Linear(visual_in, cfg.visual_features), nn.ReLU()
+        )
+        self.goal_embed = nn.Embedding(NUM_CATEGORIES, cfg.embed_dim)
+        self.gps_fc = nn.Linear(2, cfg.embed_dim)
+        self.compass_fc = nn.Linear(2, cfg.embed_dim)
+        self.feature_dim = cfg.visual_features + 3 * cfg.embed_dim
+
+    def image(self, obs: dict[str, torch.Tensor]) -> torch.Tensor:
+        """(B, C, h, w) float input of the ResNet: RGB in [0, 1] (+ depth / max_depth)."""
+        x = obs["rgb"].permute(0, 3, 1, 2).float() / 255.0
+        if self.cfg.use_depth:
+            d = obs["depth"].permute(0, 3, 1, 2).float() / self.cfg.max_depth_m
+            x = torch.cat([x, d], dim=1)
+        if tuple(x.shape[-2:]) != self.cfg.image_hw:
+            x = F.interpolate(x, size=self.cfg.image_hw, mode="area")
+        return x
+
+    def forward(self, obs: dict[str, torch.Tensor]) -> torch.Tensor:
+        visual = self.visual_fc(self.visual(self.image(obs)))
+        goal = self.goal_embed(obs["objectgoal"].long().reshape(-1))
+        gps = self.gps_fc(obs["gps"].float())
+        heading = obs["compass"].float().reshape(-1, 1)
+        compass = self.compass_fc(torch.cat([heading.cos(), heading.sin()], dim=-1))
+        return torch.cat([visual, goal, gps, compass], dim=-1)
+
+
+def build_objectnav_policy(cfg: PolicyConfig) -> RecurrentActorCritic:
+    """The explorer: ObjectNav encoder -> GRU (with previous-action embedding) -> heads."""
+    encoder = ObjectNavEncoder(cfg)
+    return RecurrentActorCritic(
+        encoder,
+        encoder.feature_dim,
+        NUM_ACTIONS,
+        hidden_size=cfg.hidden_size,
+        num_layers=cfg.num_layers,
+        prev_action_dim=cfg.embed_dim,
+    )
