@@ -26,6 +26,7 @@ AGENTS: dict[str, str] = {
     "shortest_path": "xgx.agents.shortest_path:ShortestPathAgent",
     "random": "xgx.agents.registry:RandomAgent",
     "forward": "xgx.agents.registry:ForwardAgent",
+    "exploit_lastmile_learned": "xgx.perception.lastmile:exploit_lastmile_learned",
 }
 
 

@@ -1,0 +1,126 @@
+"""The `Segmenter` interface of f_semantic, the ground-truth pass-through and the learned one.
+
+A segmenter maps one egocentric frame to a per-pixel ObjectNav category:
+`predict(rgb, depth) -> int32 (H, W)`, category ids 0..5 (`CATEGORIES` order) and -1 for
+anything else, where `rgb` is uint8 (H, W, 3) and `depth` float32 metres, (H, W, 1) or (H, W),
+0 = invalid (DESIGN section 2). That is all the phase switch and the exploit module see
+(`CompositeAgent(..., segmenter=...)`), so any object with this method plugs in: the simulator's
+labels (`GroundTruthSegmenter`, the paper's upper bound, Table 2 row 4), the RGB-D network trained
+here (`LearnedSegmenter`), or an external detector (`xgx.perception.external`).
+"""
+
+from __future__ import annotations
+
+import hashlib
+from pathlib import Path
+from typing import Any, Protocol
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+
+from xgx.perception.labels import OTHER, to_category
+from xgx.perception.model import ModelConfig, RedNetLite
+
+
+class Segmenter(Protocol):
+    def predict(self, rgb: np.ndarray, depth: np.ndarray) -> np.ndarray: ...
+
+
+class GroundTruthSegmenter:
+    """The simulator's labels through the `Segmenter` interface (the upper bound).
+
+    Reads the environment's renderer at its current pose, so it needs no access to the
+    observation dict; it checks that `rgb` is the frame at that pose (a stale or foreign frame
+    would silently give wrong labels).
+    """
+
+    def __init__(self, env: Any) -> None:
+        self.env = env.unwrapped
+
+    def predict(self, rgb: np.ndarray, depth: np.ndarray) -> np.ndarray:
+        p = self.env.pose
+        frame = self.env.renderer.render(p.x_m, p.y_m, p.yaw_rad, p.tilt_rad)
+        if frame.rgb.shape != rgb.shape or not np.array_equal(frame.rgb, rgb):
+            raise RuntimeError("GroundTruthSegmenter: rgb is not the environment's current frame")
+        return np.asarray(frame.semantic, np.int32)
+
+
+def to_tensors(rgb: np.ndarray, depth: np.ndarray) -> tuple[torch.Tensor, torch.Tensor]:
+    """uint8 (B, H, W, 3) or (H, W, 3) and metres (B, H, W[, 1]) -> (B, 3, H, W), (B, 1, H, W)."""
+    rgb_t = torch.as_tensor(np.asarray(rgb), dtype=torch.float32)
+    depth_t = torch.as_tensor(np.asarray(depth, np.float32), dtype=torch.float32)
+    if rgb_t.ndim == 3:
+        rgb_t = rgb_t[None]
+    if depth_t.ndim == rgb_t.ndim:  # trailing channel axis
+        depth_t = depth_t[..., 0]
+    if depth_t.ndim == 2:
+        depth_t = depth_t[None]
+    return rgb_t.permute(0, 3, 1, 2).contiguous(), torch.nan_to_num(depth_t[:, None], nan=0.0)
+
+
+class LearnedSegmenter:
+    """RGB-D network -> category ids; pixels whose top probability is below `threshold` are -1.
+
+    Frames of another resolution are resized to the training resolution (bilinear for RGB,
+    nearest for depth) and the mask is resized back (nearest).
+    """
+
+    def __init__(
+        self,
+        model: RedNetLite,
+        input_hw: tuple[int, int],
+        threshold: float = 0.5,
+        source: str = "",
+    ) -> None:
+        self.model = model.eval()
+        self.input_hw = input_hw
+        self.threshold = float(threshold)
+        self.source = source
+
+    @classmethod
+    def from_checkpoint(cls, path: str | Path, threshold: float = 0.5) -> LearnedSegmenter:
+        ckpt = load_checkpoint(path)
+        model = RedNetLite(model_config(ckpt["config"]))
+        model.load_state_dict(ckpt["model"])
+        frames = ckpt["config"]["frames"]
+        return cls(model, (int(frames["height"]), int(frames["width"])), threshold, str(path))
+
+    @torch.no_grad()
+    def probabilities(self, rgb: np.ndarray, depth: np.ndarray) -> torch.Tensor:
+        """Softmax over classes, (B, NUM_CLASSES, H, W) at the input's resolution."""
+        rgb_t, depth_t = to_tensors(rgb, depth)
+        hw = tuple(rgb_t.shape[-2:])
+        if hw != self.input_hw:
+            rgb_t = F.interpolate(rgb_t, self.input_hw, mode="bilinear", align_corners=False)
+            depth_t = F.interpolate(depth_t, self.input_hw, mode="nearest")
+        probs = torch.softmax(self.model(rgb_t, depth_t), dim=1)
+        if hw != self.input_hw:
+            probs = F.interpolate(probs, hw, mode="nearest")
+        return probs
+
+    def predict_batch(self, rgb: np.ndarray, depth: np.ndarray) -> np.ndarray:
+        """int32 (B, H, W) category ids for a batch of frames."""
+        top, classes = self.probabilities(rgb, depth).max(dim=1)
+        out = to_category(classes.numpy())
+        out[top.numpy() < self.threshold] = OTHER
+        return out
+
+    def predict(self, rgb: np.ndarray, depth: np.ndarray) -> np.ndarray:
+        return self.predict_batch(rgb, depth)[0]
+
+
+def load_checkpoint(path: str | Path) -> dict[str, Any]:
+    ckpt: dict[str, Any] = torch.load(Path(path), map_location="cpu", weights_only=False)
+    if "model" not in ckpt or "config" not in ckpt:
+        raise ValueError(f"{path}: not a segmenter checkpoint (no 'model' / 'config')")
+    return ckpt
+
+
+def model_config(config: dict[str, Any]) -> ModelConfig:
+    m = config["model"]
+    return ModelConfig(widths=tuple(int(w) for w in m["widths"]), groups=int(m["groups"]))
+
+
+def file_sha256(path: str | Path) -> str:
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()

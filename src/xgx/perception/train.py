@@ -1,0 +1,363 @@
+"""`xgx segmenter train`: train the RGB-D segmenter on frames rendered in training houses.
+
+`train` is one top-to-bottom loop (CleanRL style): seed, frames, model, optimiser, then per
+step: sample a batch (random horizontal flip and colour gain), weighted cross-entropy, AdamW
+update, log; every `eval_every` steps the mIoU on validation-house frames; every
+`checkpoint_every` steps (and at the end) a checkpoint. Class weights are
+(median class frequency / class frequency) ** `class_weight_power` over the training pixels
+(median-frequency balancing, as RedNet's training): "other" covers ~94% of the pixels.
+
+Run folder `runs/segmenter__{exp}__{seed}__{time}/`: `config.yaml`, TensorBoard events
+(`losses/…`, `charts/…`, `train/…`, `eval/…`), `ckpt/ckpt_{step}.pt` and `latest.pt` (model,
+optimiser, step, RNG states, config, version). `--resume RUN_DIR` continues from its
+`latest.pt` with the config stored there (only `max_minutes` and `progress` come from the
+command line). Frames are cached under `data/segmenter/` keyed by their config.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import shutil
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+import tyro
+import yaml
+from rich.console import Console
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+
+from xgx import __version__
+from xgx.perception.frames import FrameConfig, Frames, load_or_render
+from xgx.perception.labels import NUM_CLASSES, to_class
+from xgx.perception.model import ModelConfig, RedNetLite, num_parameters
+from xgx.perception.scores import confusion_matrix, scores
+from xgx.perception.segmenter import LearnedSegmenter, load_checkpoint
+
+CHECKPOINT_VERSION = 1
+
+
+@dataclass
+class OptimConfig:
+    """Optimisation."""
+
+    steps: int = 2000
+    """gradient steps"""
+    batch_size: int = 16
+    """frames per step"""
+    lr: float = 2e-3
+    """AdamW peak learning rate (linear warm-up, then cosine decay to 5%)"""
+    warmup_steps: int = 100
+    """linear warm-up steps"""
+    weight_decay: float = 1e-4
+    """AdamW weight decay"""
+    class_weight_power: float = 0.5
+    """cross-entropy class weights = (median freq / freq) ** power; 0 = unweighted"""
+    flip: bool = True
+    """random horizontal flips (labels flip with the image)"""
+    color_gain: float = 0.2
+    """multiply each image's RGB channels by uniform(1 - gain, 1 + gain)"""
+
+
+def val_frames_default() -> FrameConfig:
+    return FrameConfig(split="val", houses=10, frames_per_house=20, seed=1)
+
+
+@dataclass
+class TrainConfig:
+    """Train the RedNet-like RGB-D segmenter on frames of training houses."""
+
+    exp_name: str = "rednet_lite"
+    """experiment name (part of the run folder)"""
+    seed: int = 0
+    """seed of initialisation and batch sampling"""
+    frames: FrameConfig = field(default_factory=FrameConfig)
+    val_frames: FrameConfig = field(default_factory=val_frames_default)
+    model: ModelConfig = field(default_factory=ModelConfig)
+    optim: OptimConfig = field(default_factory=OptimConfig)
+    threshold: float = 0.5
+    """confidence threshold of the validation metrics logged during training"""
+    torch_threads: int = 1
+    """torch CPU threads (the machine is shared)"""
+    run_dir: str | None = None
+    """run folder (default: runs/segmenter__{exp}__{seed}__{time})"""
+    resume: str | None = None
+    """run folder to continue from its latest.pt"""
+    checkpoint_every: int = 250
+    """steps between checkpoints"""
+    eval_every: int = 250
+    """steps between validation mIoU evaluations (0: never)"""
+    max_minutes: float | None = None
+    """stop (with a checkpoint) after this much training wall time in this invocation"""
+    tensorboard: bool = True
+    """write TensorBoard events to the run folder"""
+    progress: bool = True
+    """progress bar on stderr"""
+    cache_frames: bool = True
+    """cache rendered frames under data/segmenter/"""
+
+
+def config_from_dict(d: dict[str, Any]) -> TrainConfig:
+    """Inverse of `asdict` for `TrainConfig` (tuples restored)."""
+
+    def frames(f: dict[str, Any]) -> FrameConfig:
+        f = dict(f)
+        f["distance_m"] = tuple(f["distance_m"])
+        f["tilts_deg"], f["tilt_probs"] = tuple(f["tilts_deg"]), tuple(f["tilt_probs"])
+        return FrameConfig(**f)
+
+    d = dict(d)
+    d["frames"], d["val_frames"] = frames(d["frames"]), frames(d["val_frames"])
+    m = d["model"]
+    d["model"] = ModelConfig(widths=tuple(m["widths"]), groups=m["groups"])
+    d["optim"] = OptimConfig(**d["optim"])
+    return TrainConfig(**d)
+
+
+# ----------------------------------------------------------------------------------------------
+# the phases of a step, each a plain function
+
+
+def class_weights(semantic: np.ndarray, power: float) -> torch.Tensor:
+    """float32 (NUM_CLASSES,): (median frequency / frequency) ** power, 1 for absent classes."""
+    counts = np.bincount(to_class(semantic).ravel(), minlength=NUM_CLASSES).astype(np.float64)
+    freq = counts / max(counts.sum(), 1.0)
+    present = freq > 0
+    w = np.ones(NUM_CLASSES)
+    w[present] = (np.median(freq[present]) / freq[present]) ** power
+    return torch.tensor(w, dtype=torch.float32)
+
+
+def make_batch(
+    frames: Frames, index: np.ndarray, rng: np.random.Generator, optim: OptimConfig
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """(B, 3, H, W) RGB in [0, 255], (B, 1, H, W) depth in metres, (B, H, W) int64 classes."""
+    rgb = frames.rgb[index].astype(np.float32)
+    depth = frames.depth_m[index].astype(np.float32)
+    target = to_class(frames.semantic[index])
+    if optim.flip:
+        flip = rng.random(len(index)) < 0.5
+        rgb[flip], depth[flip], target[flip] = (
+            rgb[flip, :, ::-1],
+            depth[flip, :, ::-1],
+            target[flip, :, ::-1],
+        )
+    if optim.color_gain > 0:
+        gain = rng.uniform(1 - optim.color_gain, 1 + optim.color_gain, (len(index), 1, 1, 3))
+        rgb = np.clip(rgb * gain.astype(np.float32), 0, 255)
+    return (
+        # contiguous NCHW: with a channels-last-strided batch, backward through this network
+        # corrupted the heap (torch 2.13 CPU, reproduced here; a plain conv alone does not)
+        torch.from_numpy(np.ascontiguousarray(rgb)).permute(0, 3, 1, 2).contiguous(),
+        torch.from_numpy(np.ascontiguousarray(depth))[:, None],
+        torch.from_numpy(np.ascontiguousarray(target)),
+    )
+
+
+def learning_rate(step: int, optim: OptimConfig) -> float:
+    """Linear warm-up to `lr`, then cosine decay to 5% of it at `steps`."""
+    if step < optim.warmup_steps:
+        return optim.lr * (step + 1) / optim.warmup_steps
+    t = (step - optim.warmup_steps) / max(1, optim.steps - optim.warmup_steps)
+    return optim.lr * (0.05 + 0.95 * 0.5 * (1 + math.cos(math.pi * min(t, 1.0))))
+
+
+def evaluate_frames(
+    segmenter: LearnedSegmenter, frames: Frames, batch_size: int = 32
+) -> dict[str, Any]:
+    """Scores (`scores.scores`) of `segmenter` on `frames`, with its confidence threshold."""
+    cm = np.zeros((NUM_CLASSES, NUM_CLASSES), np.int64)
+    for k in range(0, len(frames), batch_size):
+        part = frames.subset(slice(k, k + batch_size))
+        pred = segmenter.predict_batch(part.rgb, part.depth_m.astype(np.float32))
+        cm += confusion_matrix(to_class(part.semantic), to_class(pred))
+    out = scores(cm)
+    out["confusion"] = cm.tolist()
+    return out
+
+
+def save_checkpoint(
+    run_dir: Path,
+    model: RedNetLite,
+    optimizer: torch.optim.Optimizer,
+    cfg: TrainConfig,
+    step: int,
+    rng: np.random.Generator,
+    weights: torch.Tensor,
+    train_seconds: float,
+) -> Path:
+    """`ckpt/ckpt_{step}.pt` and `latest.pt` (written atomically)."""
+    state = {
+        "version": __version__,
+        "checkpoint_version": CHECKPOINT_VERSION,
+        "config": asdict(cfg),
+        "model": model.state_dict(),
+        "optimizer": optimizer.state_dict(),
+        "step": step,
+        "class_weights": weights,
+        "train_seconds": train_seconds,
+        "rng": {"torch": torch.get_rng_state(), "numpy": rng.bit_generator.state},
+    }
+    (run_dir / "ckpt").mkdir(parents=True, exist_ok=True)
+    path = run_dir / "ckpt" / f"ckpt_{step}.pt"
+    torch.save(state, path)
+    tmp = run_dir / "latest.pt.tmp"
+    shutil.copyfile(path, tmp)
+    tmp.replace(run_dir / "latest.pt")
+    return path
+
+
+# ----------------------------------------------------------------------------------------------
+# the loop
+
+
+def train(
+    cfg: TrainConfig,
+    frames: Frames,
+    val: Frames | None,
+    run_dir: Path,
+    resume: bool = False,
+) -> dict[str, Any]:
+    """Train into `run_dir` (continuing from its latest.pt when `resume`); returns a summary
+    (run_dir, step, train_seconds, parameters, history of per-step rows, the model)."""
+    torch.set_num_threads(cfg.torch_threads)
+    torch.manual_seed(cfg.seed)
+    rng = np.random.default_rng(cfg.seed)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    if frames.rgb.shape[1:3] != (cfg.frames.height, cfg.frames.width):
+        raise ValueError(
+            f"frames are {frames.rgb.shape[1:3]}, config says "
+            f"{(cfg.frames.height, cfg.frames.width)}"
+        )
+    model = RedNetLite(cfg.model)
+    optimizer = torch.optim.AdamW(
+        model.parameters(), lr=cfg.optim.lr, weight_decay=cfg.optim.weight_decay
+    )
+    weights = class_weights(frames.semantic, cfg.optim.class_weight_power)
+    step, train_seconds = 0, 0.0
+    if resume:
+        state = load_checkpoint(run_dir / "latest.pt")
+        model.load_state_dict(state["model"])
+        optimizer.load_state_dict(state["optimizer"])
+        step, train_seconds = int(state["step"]), float(state["train_seconds"])
+        weights = state["class_weights"]
+        torch.set_rng_state(state["rng"]["torch"])
+        rng.bit_generator.state = state["rng"]["numpy"]
+    else:
+        (run_dir / "config.yaml").write_text(yaml.safe_dump(asdict(cfg), sort_keys=False))
+    writer = _writer(run_dir) if cfg.tensorboard else None
+    hw = (cfg.frames.height, cfg.frames.width)
+    history: list[dict[str, float]] = []
+    t_start = time.perf_counter()
+    columns = (
+        TextColumn("train segmenter"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TextColumn("{task.fields[sps]:5.2f} steps/s  loss {task.fields[loss]:.3f}"),
+        TimeRemainingColumn(),
+    )
+    with Progress(*columns, console=Console(stderr=True), disable=not cfg.progress) as bar:
+        task = bar.add_task("", total=cfg.optim.steps, completed=step, sps=0.0, loss=0.0)
+        first_step = step
+        while step < cfg.optim.steps:
+            model.train()
+            lr = learning_rate(step, cfg.optim)
+            for group in optimizer.param_groups:
+                group["lr"] = lr
+            index = rng.integers(len(frames), size=cfg.optim.batch_size)
+            rgb, depth, target = make_batch(frames, index, rng, cfg.optim)
+            logits = model(rgb, depth)
+            loss = F.cross_entropy(logits, target, weight=weights)
+            optimizer.zero_grad(set_to_none=True)
+            loss.backward()
+            optimizer.step()
+            loss_value = float(loss.detach())
+            step += 1
+            elapsed = time.perf_counter() - t_start
+            sps = (step - first_step) / max(elapsed, 1e-9)
+            bar.update(task, completed=step, sps=sps, loss=loss_value)
+            row = {"step": step, "loss": loss_value, "lr": lr}
+            if writer is not None:
+                pixel_acc = float((logits.argmax(1) == target).float().mean())
+                writer.add_scalar("losses/cross_entropy", loss_value, step)
+                writer.add_scalar("charts/lr", lr, step)
+                writer.add_scalar("charts/steps_per_s", sps, step)
+                writer.add_scalar("train/pixel_accuracy", pixel_acc, step)
+            out_of_time = cfg.max_minutes is not None and elapsed > 60 * cfg.max_minutes
+            last = step == cfg.optim.steps or out_of_time
+            if val is not None and cfg.eval_every > 0 and (step % cfg.eval_every == 0 or last):
+                seg = LearnedSegmenter(model, hw, cfg.threshold)
+                ev = evaluate_frames(seg, val)
+                row["val_miou"] = ev["miou"]
+                if writer is not None:
+                    writer.add_scalar("eval/miou", ev["miou"], step)
+                    for name, s in ev["per_class"].items():
+                        if not math.isnan(s["iou"]):
+                            writer.add_scalar(f"eval/iou_{name}", s["iou"], step)
+                bar.console.print(f"step {step}: loss {loss_value:.3f}, val mIoU {ev['miou']:.3f}")
+            history.append(row)
+            if step % cfg.checkpoint_every == 0 or last:
+                save_checkpoint(
+                    run_dir,
+                    model,
+                    optimizer,
+                    cfg,
+                    step,
+                    rng,
+                    weights,
+                    train_seconds + time.perf_counter() - t_start,
+                )
+            if out_of_time:
+                break
+    if writer is not None:
+        writer.close()
+    return {
+        "run_dir": str(run_dir),
+        "step": step,
+        "train_seconds": train_seconds + time.perf_counter() - t_start,
+        "parameters": num_parameters(model),
+        "history": history,
+        "model": model.eval(),
+    }
+
+
+def _writer(run_dir: Path) -> Any:
+    from torch.utils.tensorboard import SummaryWriter
+
+    return SummaryWriter(str(run_dir))
+
+
+def main(argv: list[str]) -> int:
+    cfg = tyro.cli(TrainConfig, args=argv)
+    if cfg.resume is not None:
+        run_dir = Path(cfg.resume)
+        stored = yaml.safe_load((run_dir / "config.yaml").read_text())
+        cli = cfg
+        cfg = config_from_dict(stored)
+        cfg.max_minutes, cfg.progress, cfg.resume = cli.max_minutes, cli.progress, cli.resume
+    else:
+        stamp = time.strftime("%Y%m%d-%H%M%S")
+        run_dir = Path(cfg.run_dir or f"runs/segmenter__{cfg.exp_name}__{cfg.seed}__{stamp}")
+    torch.set_num_threads(cfg.torch_threads)
+    frames = load_or_render(cfg.frames, cfg.progress, cfg.cache_frames)
+    val = load_or_render(cfg.val_frames, cfg.progress, cfg.cache_frames) if cfg.eval_every else None
+    result = train(cfg, frames, val, run_dir, resume=cfg.resume is not None)
+    last = result["history"][-1] if result["history"] else {}
+    print(
+        json.dumps(
+            {
+                "run_dir": result["run_dir"],
+                "step": result["step"],
+                "train_seconds": round(result["train_seconds"], 1),
+                "parameters": result["parameters"],
+                "frames": len(frames),
+                "last": last,
+            }
+        )
+    )
+    return 0

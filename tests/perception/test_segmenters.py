@@ -1,0 +1,90 @@
+"""The Segmenter plug-ins: ground-truth pass-through, external detector, loading, the agent."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from xgx.agents.registry import make_agent
+from xgx.envs.objectnav import dataset as ds
+from xgx.envs.objectnav.env import ObjectNavEnv
+from xgx.perception.external import Detection, DetectorSegmenter, load_segmenter
+from xgx.perception.frames import Frames
+from xgx.perception.segmenter import GroundTruthSegmenter, LearnedSegmenter
+from xgx.perception.train import train
+
+
+@pytest.fixture(scope="module")
+def env() -> Any:
+    episodes, _ = ds.make_episodes("val", 1, 2, ds.SamplingRules(last_mile=True))
+    e = ObjectNavEnv(episodes=episodes, camera="32x32", compute_coverage=False)
+    yield e
+    e.close()
+
+
+def test_ground_truth_pass_through_matches_the_semantic_observation(env: Any) -> None:
+    gt = GroundTruthSegmenter(env)
+    obs, _ = env.reset(seed=0)
+    for action in (2, 1, 5):  # turn, move, look down: the pose (and tilt) changes
+        assert np.array_equal(gt.predict(obs["rgb"], obs["depth"]), obs["semantic"])
+        obs, *_ = env.step(action)
+    assert np.array_equal(gt.predict(obs["rgb"], obs["depth"]), obs["semantic"])
+    with pytest.raises(RuntimeError, match="current frame"):
+        gt.predict(np.zeros_like(obs["rgb"]), obs["depth"])
+
+
+def test_detector_segmenter_maps_labels_and_keeps_the_best_score() -> None:
+    a = np.zeros((4, 6), bool)
+    a[:, :4] = True
+    b = np.zeros((4, 6), bool)
+    b[:, 2:] = True
+
+    def detect(rgb: np.ndarray) -> list[Detection]:
+        return [
+            Detection("couch", 0.9, a),
+            Detection("chair", 0.6, b),  # overlaps the couch: the couch wins there
+            Detection("dog", 0.99, b),  # not an ObjectNav category
+            Detection("tv", 0.3, b),  # below the threshold
+        ]
+
+    seg = DetectorSegmenter(detect, threshold=0.5).predict(np.zeros((4, 6, 3), np.uint8), None)  # type: ignore[arg-type]
+    assert (seg[:, :4] == 5).all()  # sofa
+    assert (seg[:, 4:] == 0).all()  # chair
+    with pytest.raises(ValueError, match="unknown categories"):
+        DetectorSegmenter(detect, label_map={"couch": "settee"})
+
+
+def make_fake_segmenter(category: int = 3) -> Any:
+    """A `module:factory` target for `load_segmenter` (this test module)."""
+
+    class Constant:
+        def predict(self, rgb: np.ndarray, depth: np.ndarray) -> np.ndarray:
+            return np.full(rgb.shape[:2], category, np.int32)
+
+    return Constant()
+
+
+def test_load_segmenter_takes_a_factory_or_rejects_a_bad_spec() -> None:
+    seg = load_segmenter("test_segmenters:make_fake_segmenter", category=2)
+    assert (seg.predict(np.zeros((2, 3, 3), np.uint8), np.zeros((2, 3))) == 2).all()
+    with pytest.raises(ValueError, match="neither"):
+        load_segmenter("no_colon_here")
+
+
+def test_learned_last_mile_agent_uses_the_checkpoint(
+    env: Any, tiny_frames: Frames, tiny_config: Any, tmp_path: Path
+) -> None:
+    train(tiny_config(2), tiny_frames, None, tmp_path)
+    ckpt = str(tmp_path / "latest.pt")
+    agent: Any = make_agent("exploit_lastmile_learned", env, checkpoint=ckpt, threshold=0.3)
+    assert isinstance(agent.segmenter, LearnedSegmenter) and agent.segmenter.threshold == 0.3
+    obs, _ = env.reset(seed=0)
+    agent.reset()
+    assert 0 <= agent.act(obs) <= 5
+    with pytest.raises(ValueError, match="exactly one"):
+        make_agent("exploit_lastmile_learned", env)
+    with pytest.raises(ValueError, match="unknown option"):
+        make_agent("exploit_lastmile_learned", env, checkpoint=ckpt, no_such_option=1)
