@@ -92,3 +92,30 @@ def test_confidence_threshold_turns_unsure_pixels_into_other(tiny_frames: Frames
         )
     assert sure.shape == (32, 32) and sure.dtype == np.int32
     assert (unsure == -1).all() and sure.min() >= -1 and sure.max() <= 5
+
+
+def test_exported_model_predicts_like_the_checkpoint(
+    tiny_frames: Frames, tiny_config: Any, tmp_path: Path
+) -> None:
+    from xgx.perception.segmenter import export_model
+
+    train(tiny_config(3), tiny_frames, None, tmp_path)
+    slim = export_model(tmp_path / "latest.pt", tmp_path / "slim.pt")
+    assert slim.stat().st_size < (tmp_path / "latest.pt").stat().st_size
+    a = LearnedSegmenter.from_checkpoint(tmp_path / "latest.pt", 0.0)
+    b = LearnedSegmenter.from_checkpoint(slim, 0.0)
+    rgb, depth = tiny_frames.rgb, tiny_frames.depth_m.astype(np.float32)
+    assert np.array_equal(a.predict_batch(rgb, depth), b.predict_batch(rgb, depth))
+
+
+def test_single_frame_depth_layouts_agree_with_the_batch(tiny_frames: Frames) -> None:
+    net = RedNetLite(ModelConfig(widths=(8, 16, 16), groups=4))
+    seg = LearnedSegmenter(net, (32, 32), threshold=0.0)
+    rgb, depth = tiny_frames.rgb, tiny_frames.depth_m.astype(np.float32)
+    batch = seg.predict_batch(rgb, depth)
+    assert np.array_equal(seg.predict(rgb[1], depth[1]), batch[1])  # (H, W)
+    assert np.array_equal(seg.predict(rgb[1], depth[1][..., None]), batch[1])  # (H, W, 1): env
+    with pytest.raises(ValueError, match="do not match"):
+        seg.predict(rgb[1], depth[1][:16])
+    with pytest.raises(ValueError, match="does not match"):
+        net(torch.zeros(1, 3, 32, 32), torch.zeros(2, 1, 32, 32))

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import gzip
 import json
+import subprocess
 import time
 from collections import Counter
 from dataclasses import asdict, dataclass, field, replace
@@ -33,6 +34,7 @@ import tyro
 from rich.console import Console
 from rich.progress import Progress
 
+from xgx.envs.objectnav.house import GENERATOR_VERSION
 from xgx.perception.frames import FrameConfig, Frames, load_or_render
 from xgx.perception.labels import CLASS_NAMES
 from xgx.perception.lastmile import with_segmenter
@@ -223,6 +225,17 @@ def lastmile_comparison(
     return out, records
 
 
+def _git_head() -> str | None:
+    """The commit the evaluated code came from (uncommitted changes are not recorded)."""
+    try:
+        out = subprocess.run(
+            ["git", "rev-parse", "HEAD"], capture_output=True, text=True, timeout=10
+        )
+    except OSError:
+        return None
+    return out.stdout.strip() or None
+
+
 def main(argv: list[str]) -> int:
     cfg = tyro.cli(SegmenterEvalConfig, args=argv)
     torch.set_num_threads(cfg.torch_threads)
@@ -238,8 +251,11 @@ def main(argv: list[str]) -> int:
         "command": "xgx segmenter eval " + " ".join(argv),
         "checkpoint": cfg.checkpoint,
         "checkpoint_sha256": file_sha256(cfg.checkpoint),
+        "git_head": _git_head(),
+        "generator_version": GENERATOR_VERSION,
         "training": {
             "step": int(ckpt["step"]),
+            "generator_version": ckpt.get("generator_version"),
             "train_seconds": round(float(ckpt["train_seconds"]), 1),
             "frames": train_frames,
             "num_frames": int(train_frames["houses"]) * int(train_frames["frames_per_house"]),

@@ -100,6 +100,9 @@ class RedNetLite(nn.Module):
         s = self.cfg.stride
         if rgb.shape[-2] % s or rgb.shape[-1] % s:
             raise ValueError(f"input {tuple(rgb.shape[-2:])} must be a multiple of {s}")
+        b, _, h, w = rgb.shape
+        if tuple(depth_m.shape) != (b, 1, h, w):  # a mismatch would broadcast silently
+            raise ValueError(f"depth {tuple(depth_m.shape)} does not match rgb {tuple(rgb.shape)}")
         x = (rgb - RGB_MEAN) / RGB_STD
         d = depth_m / DEPTH_SCALE_M
         d = self.depth_stem(d)

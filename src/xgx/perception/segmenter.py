@@ -47,16 +47,18 @@ class GroundTruthSegmenter:
 
 
 def to_tensors(rgb: np.ndarray, depth: np.ndarray) -> tuple[torch.Tensor, torch.Tensor]:
-    """uint8 (B, H, W, 3) or (H, W, 3) and metres (B, H, W[, 1]) -> (B, 3, H, W), (B, 1, H, W)."""
-    rgb_t = torch.as_tensor(np.asarray(rgb), dtype=torch.float32)
-    depth_t = torch.as_tensor(np.asarray(depth, np.float32), dtype=torch.float32)
-    if rgb_t.ndim == 3:
-        rgb_t = rgb_t[None]
-    if depth_t.ndim == rgb_t.ndim:  # trailing channel axis
-        depth_t = depth_t[..., 0]
-    if depth_t.ndim == 2:
-        depth_t = depth_t[None]
-    return rgb_t.permute(0, 3, 1, 2).contiguous(), torch.nan_to_num(depth_t[:, None], nan=0.0)
+    """uint8 (B, H, W, 3) or (H, W, 3) and metres (B, H, W[, 1]) or (H, W[, 1]) ->
+    float (B, 3, H, W) and (B, 1, H, W); NaN depth becomes 0 (invalid)."""
+    rgb_a, depth_a = np.asarray(rgb), np.asarray(depth, np.float32)
+    if rgb_a.ndim == 3:
+        rgb_a, depth_a = rgb_a[None], depth_a[None]
+    if depth_a.ndim == 4:
+        depth_a = depth_a[..., 0]
+    if rgb_a.ndim != 4 or rgb_a.shape[-1] != 3 or depth_a.shape != rgb_a.shape[:3]:
+        raise ValueError(f"rgb {np.shape(rgb)} and depth {np.shape(depth)} do not match")
+    rgb_t = torch.as_tensor(rgb_a, dtype=torch.float32).permute(0, 3, 1, 2).contiguous()
+    depth_t = torch.nan_to_num(torch.as_tensor(depth_a, dtype=torch.float32)[:, None], nan=0.0)
+    return rgb_t, depth_t
 
 
 class LearnedSegmenter:
@@ -124,3 +126,17 @@ def model_config(config: dict[str, Any]) -> ModelConfig:
 
 def file_sha256(path: str | Path) -> str:
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def export_model(checkpoint: str | Path, out: str | Path) -> Path:
+    """A training checkpoint without optimiser and RNG state (a third of the size): what
+    `LearnedSegmenter.from_checkpoint` needs, for committing next to the results."""
+    ckpt = load_checkpoint(checkpoint)
+    keep = ("version", "checkpoint_version", "generator_version", "config", "model", "step")
+    slim = {k: ckpt[k] for k in keep if k in ckpt}
+    slim["train_seconds"] = ckpt.get("train_seconds", float("nan"))
+    slim["exported_from"] = str(checkpoint)
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    torch.save(slim, out)
+    return out

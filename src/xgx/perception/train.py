@@ -33,6 +33,7 @@ from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
 from xgx import __version__
+from xgx.envs.objectnav.house import GENERATOR_VERSION
 from xgx.perception.frames import FrameConfig, Frames, load_or_render
 from xgx.perception.labels import NUM_CLASSES, to_class
 from xgx.perception.model import ModelConfig, RedNetLite, num_parameters
@@ -195,6 +196,7 @@ def save_checkpoint(
     state = {
         "version": __version__,
         "checkpoint_version": CHECKPOINT_VERSION,
+        "generator_version": GENERATOR_VERSION,
         "config": asdict(cfg),
         "model": model.state_dict(),
         "optimizer": optimizer.state_dict(),

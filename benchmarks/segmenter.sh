@@ -1,0 +1,19 @@
+#!/usr/bin/env bash
+# The commands behind every number in results/objectnav/segmenter.json (run from the repo root).
+# CPU only, one torch thread; check `uptime` first: the machine is shared. Training took about
+# 20 minutes of wall time here (2 shared cores), the evaluation about as long.
+set -euo pipefail
+export MUJOCO_GL=egl
+XGX=.venv/bin/xgx
+RUN=runs/segmenter/rednet_lite_128
+# 4000 frames from training houses 0-99 (128x128), 2200 steps of batch 16; --resume "$RUN"
+# continues an interrupted run from its latest.pt
+$XGX segmenter train --frames.houses 100 --frames.frames-per-house 40 --optim.steps 2200 \
+  --max-minutes 24 --run-dir "$RUN"
+.venv/bin/python -c "from xgx.perception.segmenter import export_model as e; \
+  e('$RUN/latest.pt', 'results/objectnav/segmenter_rednet_lite_128.pt')"
+# 600 frames of validation houses 1000000-1000049 + 200 last-mile episodes of the same houses,
+# each run with ground-truth and with learned semantics (camera 128x128, the training resolution)
+$XGX segmenter eval --checkpoint results/objectnav/segmenter_rednet_lite_128.pt \
+  --lastmile-episodes 200 --lastmile-houses 50 --no-progress \
+  --out results/objectnav/segmenter.json --examples-png results/objectnav/segmenter_examples.png
