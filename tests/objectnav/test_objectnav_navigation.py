@@ -33,11 +33,10 @@ def test_geodesic_around_door_jamb_matches_analytic_path() -> None:
     # the lower jamb (wall slabs + 4 cm wooden frame, 6 cm proud on each side) ends at y = 2.54
     # with corners C1 = (3.94, 2.54), C2 = (4.06, 2.54); inflated by r the shortest path from A to
     # B hugs both rounded corners: tangent, arc, straight 0.12 m, arc, tangent (symmetric).
-    # The grid over-estimates paths that wrap tightly around corners (about half a cell times
-    # the turning angle, plus the fast marching's diffraction error; docs/metrics.md), so A is
-    # placed where the path bends by 2 x 13.5 degrees.
+    # A stands where the path bends by 2 x 33 degrees round the jamb (the field is within 2.5 cm
+    # there; the worst case, 2 x 63 degrees from right in front of the wall, is 6 cm long).
     r = AGENT_RADIUS_M
-    a = grid.cell_center(*grid.cell_of(1.0, 2.0))
+    a = grid.cell_center(*grid.cell_of(2.0, 1.5))
     b = (8.0 - a[0], a[1])
     c1 = (3.94, 2.54)
     vx, vy = c1[0] - a[0], c1[1] - a[1]
@@ -49,7 +48,11 @@ def test_geodesic_around_door_jamb_matches_analytic_path() -> None:
     field = grid.geodesic_field(target)
     assert abs(grid.sample(field, *a) - expected) < 0.05, (grid.sample(field, *a), expected)
     # the straight line is much shorter: the wall really is in the way
-    assert expected > math.dist(a, b) + 0.15
+    assert expected > math.dist(a, b) + 0.5
+    # fast marching alone over-estimates this path; the any-angle refinement removes most of it
+    assert (
+        grid.sample(grid.geodesic_field(target, refine=False), *a) > grid.sample(field, *a) + 0.02
+    )
 
 
 def test_geodesic_in_open_room_is_euclidean() -> None:

@@ -7,6 +7,7 @@ Rendering is not needed to know where the oracle goes, so 200 validation episode
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from xgx.agents.shortest_path import oracle_poses
 from xgx.envs.objectnav import dataset as ds
@@ -15,9 +16,16 @@ from xgx.envs.objectnav.scene import load_scene
 from xgx.eval import metrics
 
 
-def test_oracle_success_and_spl_on_200_val_episodes() -> None:
-    episodes, _ = ds.make_episodes("val", 50, 4, ds.SamplingRules())
-    assert len(episodes) == 200
+@pytest.mark.parametrize(
+    "houses",
+    [
+        pytest.param(8, id="32-episodes"),
+        pytest.param(50, id="200-episodes", marks=pytest.mark.slow),
+    ],
+)
+def test_oracle_success_and_spl_on_val_episodes(houses: int) -> None:
+    episodes, _ = ds.make_episodes("val", houses, 4, ds.SamplingRules())
+    assert len(episodes) == 4 * houses
     successes, spls = [], []
     for e in episodes:
         scene = load_scene(e.scene_seed)

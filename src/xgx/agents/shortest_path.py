@@ -1,14 +1,13 @@
 """Shortest-path follower: the privileged expert and the oracle behind SCov.
 
 It reads the environment's navigation grid, the geodesic field to the goal's view points and
-the agent's pose (`ObjectNavEnv`'s privileged state), never the images. At each step it tries the
-twelve 30-degree headings, simulates one forward move along each (collision-checked on the grid)
-and turns towards the heading whose move lowers the geodesic distance most, moving forward once
-it faces it; it calls STOP once the geodesic distance is within the stop distance. When no single
-move makes progress (a corner or doorway the lattice of moves cannot thread greedily), a small A*
-search over move sequences finds a way past, and the follower commits to it. Within the last
-metre the same search plans the fewest moves into the stop radius.
-Distances in metres, angles in radians.
+the agent's pose (`ObjectNavEnv`'s privileged state), never the images. At the first step of an
+episode an A* search over sequences of forward moves on the 12 headings (30 degrees apart,
+collision-checked like the environment's moves; cost = number of moves, heuristic = geodesic
+distance / step) plans the fewest moves into the stop radius; the follower turns to each planned
+heading and moves. If the search exceeds its budget it falls back to greedy descent: turn to the
+heading whose single move lowers the geodesic distance most, with a short A* when no single move
+makes progress. Distances in metres, angles in radians.
 """
 
 from __future__ import annotations
@@ -33,6 +32,7 @@ from xgx.envs.objectnav.navigation import (
 
 N_HEADINGS = 12
 FINAL_APPROACH_M = 1.0
+PLAN_EXPANSIONS = 20000  # about 0.1 s; longer searches fall back to greedy descent
 
 
 def _forward_value(
@@ -100,7 +100,7 @@ def local_plan(
 
 
 class ShortestPathFollower:
-    """Stateful follower: greedy one-move descent of the geodesic field, A* when stuck.
+    """Stateful follower: an A* plan of moves, else greedy descent of the geodesic field.
 
     A chosen heading is kept until its move is made, so turning never oscillates between ties.
     """
@@ -110,14 +110,22 @@ class ShortestPathFollower:
         self.stop_distance_m = stop_distance_m
         self.plan: list[float] = []
         self.searches = 0
+        self._planned = False
 
     def reset(self) -> None:
         self.plan = []
+        self._planned = False
 
     def act(self, grid: NavGrid, field: np.ndarray, pose: Pose) -> int:
         here = grid.sample(field, pose.x_m, pose.y_m)
         if here <= self.stop_distance_m:
             return STOP
+        if not self.plan and not self._planned:  # once per episode: the whole way, if affordable
+            self._planned = True
+            self.plan = (
+                local_plan(grid, field, pose, self.motion, self.stop_distance_m, PLAN_EXPANSIONS)
+                or []
+            )
         if not self.plan:
             self.plan = self._choose(grid, field, pose, here)
             if not self.plan:

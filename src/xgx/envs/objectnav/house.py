@@ -33,7 +33,7 @@ DOOR_WIDTH_M = (0.9, 1.1)
 DOOR_HEIGHT_M = 2.05
 MIN_ROOM_SIDE_M = 2.4
 GRID_SNAP_M = 0.05  # walls and doors on the navigation grid's lines
-GENERATOR_VERSION = 3  # bump when the same seed starts giving a different house (names caches)
+GENERATOR_VERSION = 4  # bump when the same seed starts giving a different house (names caches)
 
 RGBA = tuple[float, float, float, float]
 

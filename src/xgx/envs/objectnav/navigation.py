@@ -11,7 +11,10 @@ largest 4-connected free component (islands behind furniture are not navigable).
 Geodesic distances come from `skfmm.distance` on the navigable cells (second order). The zero
 level set of the marching front lies half a cell outside the target cells, so half a cell is
 added back: the field is the distance to the nearest target cell centre, 0 on targets, inf where
-unreachable. Continuous positions are read by bilinear interpolation of the cell centres.
+unreachable. Marching over-estimates paths that bend round corners (up to 3% through a door,
+docs/metrics.md), so the field is the minimum with an any-angle Dijkstra over straight free
+segments between cell centres (48 directions, within 0.75% of the straight-segment optimum).
+Continuous positions are read by bilinear interpolation of the cell centres.
 """
 
 from __future__ import annotations
@@ -21,6 +24,8 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.ndimage
+import scipy.sparse
+import scipy.sparse.csgraph
 import skfmm
 
 from xgx.envs.objectnav.house import Rect
@@ -28,6 +33,7 @@ from xgx.envs.objectnav.house import Rect
 CELL_SIZE_M = 0.05
 AGENT_RADIUS_M = 0.18
 NECK_RADIUS_M = 0.1
+ANY_ANGLE_OFFSET = 4
 
 
 @dataclass
@@ -79,8 +85,12 @@ class NavGrid:
         """bool (ny, nx): cells whose centre lies within `distance_m` of `rect`."""
         return _within(self, rect, distance_m)
 
-    def geodesic_field(self, targets: np.ndarray) -> np.ndarray:
-        """float64 (ny, nx): geodesic distance (m) to the nearest target cell; inf if unreachable."""
+    def geodesic_field(self, targets: np.ndarray, refine: bool = True) -> np.ndarray:
+        """float64 (ny, nx): geodesic distance (m) to the nearest target cell; inf if unreachable.
+
+        Fast marching, then (`refine`) the minimum with an any-angle shortest path on the cells
+        (`any_angle_field`): marching over-estimates paths that bend round obstacle corners.
+        """
         targets = targets & self.navigable
         if not targets.any():
             raise ValueError("geodesic_field: no navigable target cell")
@@ -91,7 +101,43 @@ class NavGrid:
         field = np.ma.filled(dist.astype(np.float64), np.inf) + 0.5 * self.cell_size_m
         field[targets] = 0.0
         field[~self.navigable] = np.inf
+        if refine:
+            field = np.minimum(field, self.any_angle_field(targets))
         return np.asarray(field)
+
+    def any_angle_field(
+        self, targets: np.ndarray, max_offset: int = ANY_ANGLE_OFFSET
+    ) -> np.ndarray:
+        """Shortest paths between cell centres along straight free segments (Dijkstra).
+
+        Edges join each navigable cell to the cells at offsets (di, dj), |di|, |dj| <= max_offset,
+        whose segment is navigable at every half cell (the same test as a forward move): 48
+        directions for max_offset 4, so a path is at most 1 / cos(7 deg) - 1 = 0.75% too long.
+        """
+        nav = self.navigable
+        ny, nx = nav.shape
+        index = np.arange(ny * nx).reshape(ny, nx)
+        rows, cols, weights = [], [], []
+        for a, b in _half_plane_offsets(max_offset):  # a rows (y), b columns (x)
+            i1, j0, j1 = ny - a, max(0, -b), nx - max(0, b)
+            if i1 <= 0 or j1 <= j0:
+                continue
+            ok = nav[:i1, j0:j1] & nav[a:, j0 + b : j1 + b]
+            m = 2 * max(a, abs(b))
+            for k in range(1, m):
+                di, dj = math.floor(0.5 + k * a / m), math.floor(0.5 + k * b / m)
+                ok &= nav[di : i1 + di, j0 + dj : j1 + dj]
+            rows.append(index[:i1, j0:j1][ok])
+            cols.append(index[a:, j0 + b : j1 + b][ok])
+            weights.append(np.full(int(ok.sum()), self.cell_size_m * math.hypot(a, b)))
+        graph = scipy.sparse.coo_matrix(
+            (np.concatenate(weights), (np.concatenate(rows), np.concatenate(cols))),
+            shape=(ny * nx, ny * nx),
+        ).tocsr()
+        dist = scipy.sparse.csgraph.dijkstra(
+            graph, directed=False, indices=index[targets], min_only=True
+        )
+        return np.asarray(dist, np.float64).reshape(ny, nx)
 
     def sample(self, field: np.ndarray, x_m: float, y_m: float) -> float:
         """Bilinear interpolation of a cell-centred field at (x, y); inf-safe."""
@@ -117,6 +163,16 @@ class NavGrid:
         if all(math.isfinite(v) for v, _ in vals):
             return sum(v * w for v, w in vals)
         return best
+
+
+def _half_plane_offsets(n: int) -> list[tuple[int, int]]:
+    """Primitive grid vectors (a, b), max(|a|, |b|) <= n, one of each +-pair."""
+    return [
+        (a, b)
+        for a in range(n + 1)
+        for b in range(-n, n + 1)
+        if not (a == 0 and b <= 0) and math.gcd(a, abs(b)) == 1
+    ]
 
 
 def _window(
