@@ -3,8 +3,11 @@
 Figures (all with RGB + depth + semantic at the chosen resolution):
 - `steps_per_s`: `env.step` with random non-STOP actions (episodes truncate at 500 steps and
   reset, counted in the time), one process.
-- `render_steps_per_s`: `HouseRenderer.render` alone along the same kind of walk.
+- `render_steps_per_s`: `HouseRenderer.render` alone at the same poses; env steps and renders
+  alternate in blocks of 250 so that a change of load hits both alike.
 - `env_overhead`: render_steps_per_s / steps_per_s - 1 (the cost of the task on top of drawing).
+- `*_per_cpu_s`: the same per CPU second of the process (llvmpipe threads included), a figure
+  that other work on the machine disturbs much less than wall-clock rates.
 - with `--processes N`: N processes step their own env at once; `steps_per_s` is their sum,
   `speedup` the ratio to one process measured in the same run.
 - `house_build_s`: house generation + navigation grid + MuJoCo scene compile and upload, per
@@ -54,42 +57,46 @@ def _env(resolution: str) -> Any:
     return ObjectNavEnv(split="val", camera=resolution, compute_coverage=False)
 
 
-def env_steps_per_s(resolution: str, steps: int, seed: int = 0) -> float:
+def paired_steps_per_s(
+    resolution: str, steps: int, seed: int = 0, block: int = 250
+) -> dict[str, float]:
+    """Env steps and raw renders of the same poses, in alternating blocks (fair under load).
+
+    Returns steps per wall-clock second and per CPU second of this process for both.
+    """
     env = _env(resolution)
     rng = np.random.default_rng(seed)
     env.reset(seed=seed)
     for _ in range(20):  # warm-up: first frames pay for shader compilation and caches
         env.step(1 + int(rng.integers(5)))
-    actions = rng.choice(6, size=steps, p=ACTION_PROBS)
-    t0 = time.perf_counter()
-    for a in actions:
-        _, _, terminated, truncated, _ = env.step(int(a))
-        if terminated or truncated:
-            env.reset()
-    rate = steps / (time.perf_counter() - t0)
-    env.close()
-    return rate
-
-
-def render_steps_per_s(resolution: str, steps: int, seed: int = 0) -> float:
-    from xgx.envs.objectnav.navigation import step_pose
-
-    env = _env(resolution)
-    env.reset(seed=seed)
     renderer = env.renderer
-    rng = np.random.default_rng(seed)
-    pose, poses = env.pose, []
-    for a in rng.choice(6, size=steps, p=ACTION_PROBS):
-        pose, _ = step_pose(env.grid, pose, int(a), env.motion)
-        poses.append(pose)
-    for p in poses[:20]:
-        renderer.render(p.x_m, p.y_m, p.yaw_rad, p.tilt_rad)
-    t0 = time.perf_counter()
-    for p in poses:
-        renderer.render(p.x_m, p.y_m, p.yaw_rad, p.tilt_rad)
-    rate = steps / (time.perf_counter() - t0)
+    wall = {"env": 0.0, "render": 0.0}
+    cpu = {"env": 0.0, "render": 0.0}
+    done = 0
+    while done < steps:
+        n = min(block, steps - done)
+        poses = []
+        t0, c0 = time.perf_counter(), time.process_time()
+        for a in rng.choice(6, size=n, p=ACTION_PROBS):
+            _, _, terminated, truncated, _ = env.step(int(a))
+            poses.append(env.pose)
+            if terminated or truncated:
+                env.reset()
+        wall["env"] += time.perf_counter() - t0
+        cpu["env"] += time.process_time() - c0
+        t0, c0 = time.perf_counter(), time.process_time()
+        for p in poses:
+            renderer.render(p.x_m, p.y_m, p.yaw_rad, p.tilt_rad)
+        wall["render"] += time.perf_counter() - t0
+        cpu["render"] += time.process_time() - c0
+        done += n
     env.close()
-    return rate
+    return {
+        "steps_per_s": steps / wall["env"],
+        "render_steps_per_s": steps / wall["render"],
+        "steps_per_cpu_s": steps / cpu["env"],
+        "render_steps_per_cpu_s": steps / cpu["render"],
+    }
 
 
 def _worker(args: tuple[str, int, int, Any]) -> float:
@@ -154,21 +161,17 @@ def house_build_s(houses: int) -> dict[str, float]:
 
 
 def measure(resolution: str, steps: int, processes: int) -> dict[str, Any]:
-    env_rate = env_steps_per_s(resolution, steps)
-    render_rate = render_steps_per_s(resolution, steps)
-    out: dict[str, Any] = {
-        "resolution": resolution,
-        "steps": steps,
-        "steps_per_s": env_rate,
-        "render_steps_per_s": render_rate,
-        "env_overhead": render_rate / env_rate - 1.0,
-    }
+    rates = paired_steps_per_s(resolution, steps)
+    env_rate = rates["steps_per_s"]
+    out: dict[str, Any] = {"resolution": resolution, "steps": steps, **rates}
+    out["env_overhead"] = rates["render_steps_per_s"] / env_rate - 1.0
+    out["env_overhead_cpu"] = rates["render_steps_per_cpu_s"] / rates["steps_per_cpu_s"] - 1.0
     if processes > 1:
-        rates = multi_process_steps_per_s(resolution, steps, processes)
+        per_process = multi_process_steps_per_s(resolution, steps, processes)
         out["processes"] = processes
-        out["multi_process_steps_per_s"] = float(sum(rates))
-        out["per_process_steps_per_s"] = rates
-        out["speedup"] = float(sum(rates) / env_rate)
+        out["multi_process_steps_per_s"] = float(sum(per_process))
+        out["per_process_steps_per_s"] = per_process
+        out["speedup"] = float(sum(per_process) / env_rate)
     return out
 
 
