@@ -1,8 +1,10 @@
 #!/usr/bin/env bash
-# Ablations behind results/minigrid/ablations.md (3 seeds, 500k frames each, resumable):
-#  1. teacher forcing on LavaCrossing: old log-prob of the sampled explore action (released code)
-#     and teacher steps masked out of the policy loss, against the paper's default;
-#  2. advantage normalisation off on Empty, for PPO and XGX (the PPO collapse after solving).
+# Ablations behind results/minigrid/ablations/ (3 seeds, 500k frames each, resumable):
+#  1. the ratio denominator on teacher steps, on LavaCrossing: the explorer's sampled action
+#     (released code), teacher steps masked out of the policy loss, and the behaviour policy's own
+#     probability (the exploit module: 1), against the paper's executed-action default;
+#  2. the behaviour denominator on FourRooms;
+#  3. advantage normalisation off on Empty, for PPO and XGX (the PPO collapse after solving).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 JOBS=${JOBS:-2}
@@ -14,6 +16,8 @@ run() {  # out-dir env algo... -- extra options
 }
 run runs/ablate/lava_sampled lava --algo xgx --run.ppo.teacher-logprob sampled
 run runs/ablate/lava_masked lava --algo xgx --run.ppo.mask-teacher
+run runs/ablate/lava_behaviour lava --algo xgx --run.ppo.teacher-logprob behaviour
+run runs/ablate/fourrooms_behaviour fourrooms --algo xgx --run.ppo.teacher-logprob behaviour
 run runs/ablate/empty_noadvnorm empty --algo ppo xgx --run.ppo.no-normalize-advantages
 for d in runs/ablate/*/; do
   .venv/bin/python benchmarks/minigrid_table.py --runs "$d" --out "results/minigrid/ablations/$(basename "$d")" \

@@ -154,3 +154,26 @@ def test_ppo_update_runs_and_reports_standard_stats(
         assert key in stats
     assert stats["teacher_fraction"] == pytest.approx(3 / 24)
     assert any(not torch.equal(a, b) for a, b in zip(before, policy.parameters(), strict=True))
+
+
+def test_behaviour_logprob_makes_teacher_ratio_the_policy_probability() -> None:
+    """With teacher_logprob='behaviour' the stored denominator on teacher steps is the exploit
+    module's probability (1), so the ratio equals pi_theta(executed)."""
+    policy = tiny_policy()
+    st = collect(policy)
+    cfg = PPOConfig(teacher_logprob="behaviour", epochs=1, num_minibatches=1, lr=0.0)
+    opt = torch.optim.SGD(policy.parameters(), lr=0.0)
+    stats = ppo_update(policy, opt, st, cfg)
+    logp, _, _ = policy.evaluate_actions(
+        {"x": st.obs["x"][:-1]},
+        st.hidden[0],
+        st.episode_start[:-1],
+        st.prev_actions[:-1],
+        st.actions,
+    )
+    ratio = logp[st.teacher].exp()
+    assert (ratio < 1).all()
+    # k3 of ratio r against denominator 1: (r - 1) - log r, averaged over teacher steps
+    expected = ((ratio - 1) - ratio.log()).mean().item()
+    assert stats["teacher_approx_kl"] == pytest.approx(expected, rel=1e-5)
+    assert stats["explore_approx_kl"] == pytest.approx(0.0, abs=1e-6)  # lr 0: explorer unchanged

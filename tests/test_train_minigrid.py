@@ -14,8 +14,12 @@ from xgx.train_minigrid import RunConfig, build_policy, load_checkpoint, train_r
 TINY = dict(num_envs=4, num_steps=64, eval_episodes=0, tensorboard=False)
 
 
-def _curve_without_timing(curve: list[dict[str, float]]) -> list[dict[str, float]]:
-    return [{k: v for k, v in row.items() if k != "steps_per_s"} for row in curve]
+def _curve_without_timing(curve: list[dict[str, float]]) -> list[dict[str, float | None]]:
+    """The curve minus wall-clock fields, NaN (a stat with no steps to average) as None so that
+    equal curves compare equal."""
+    return [
+        {k: (None if v != v else v) for k, v in row.items() if k != "steps_per_s"} for row in curve
+    ]
 
 
 def test_cli_run_2000_frames_writes_plot_summary_and_checkpoints(tmp_path: Path) -> None:

@@ -54,6 +54,8 @@ CURVE_FIELDS = (
     "clipfrac",
     "teacher_approx_kl",
     "teacher_clipfrac",
+    "explore_approx_kl",
+    "explore_clipfrac",
     "explained_variance",
     "grad_norm",
     "steps_per_s",
@@ -369,7 +371,13 @@ def _log(writer: Any, row: dict[str, float], frames: int) -> None:
     ):
         if k in row:
             writer.add_scalar(f"losses/{k}", row[k], frames)
-    for k in ("teacher_approx_kl", "teacher_clipfrac", "grad_norm"):
+    for k in (
+        "teacher_approx_kl",
+        "teacher_clipfrac",
+        "explore_approx_kl",
+        "explore_clipfrac",
+        "grad_norm",
+    ):
         if k in row and row[k] == row[k]:
             writer.add_scalar(f"losses/{k}", row[k], frames)
 

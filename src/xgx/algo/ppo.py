@@ -9,8 +9,16 @@ Teacher forcing. On a teacher step the executed action a_t is the exploit module
 ratio is pi_theta(a_t|s_t) / pi_old(a_t|s_t) for that executed action (`teacher_logprob =
 "executed"`, the default). `"sampled"` divides by pi_old of the action the explorer had sampled
 instead, which is what the authors' released code computed (official-code-study section 0.4);
-it exists for ablation. `mask_teacher` removes teacher steps from the policy loss with a real
-boolean mask (their values and advantages still train the critic and flow through GAE).
+it exists for ablation. `"behaviour"` divides by the probability of the policy that really
+chose the action, the deterministic exploit module (mu(a_t|s_t) = 1, log 0): the ratio on a
+teacher step is then pi_theta(a_t|s_t) itself, the importance weight of an off-policy sample,
+which stays in (0, 1] and cannot explode when the explorer gave the teacher's action a tiny
+probability. `mask_teacher` removes teacher steps from the policy loss with a real boolean mask
+(their values and advantages still train the critic and flow through GAE).
+
+`approx_kl` estimates KL(pi_old || pi_theta) only on steps sampled from pi_old, so besides the
+standard stat over all steps it is split into explorer steps (`explore_approx_kl`) and teacher
+steps (`teacher_approx_kl`, where it measures how much the teacher actions' probabilities moved).
 """
 
 from __future__ import annotations
@@ -54,8 +62,8 @@ class PPOConfig:
     """Clip the value update around the rollout's values, as habitat-baselines does."""
     normalize_advantages: bool = True
     """Standardise advantages over the rollout."""
-    teacher_logprob: Literal["executed", "sampled"] = "executed"
-    """Old log-prob on teacher steps: of the executed action (paper) or the explorer's sample (released code)."""
+    teacher_logprob: Literal["executed", "sampled", "behaviour"] = "executed"
+    """Ratio denominator on teacher steps: pi_old(executed) (paper), pi_old(explorer's sample) (released code), or the exploit module's own probability, 1."""
     mask_teacher: bool = False
     """Drop teacher steps from the policy loss (ablation)."""
 
@@ -136,12 +144,18 @@ def ppo_update(
     old_logprobs = storage.logprobs
     if cfg.teacher_logprob == "sampled":
         old_logprobs = torch.where(storage.teacher, storage.sampled_logprobs, storage.logprobs)
+    elif cfg.teacher_logprob == "behaviour":
+        old_logprobs = torch.where(
+            storage.teacher, torch.zeros_like(storage.logprobs), storage.logprobs
+        )
     policy_mask = ~storage.teacher if cfg.mask_teacher else torch.ones_like(storage.teacher)
     values_old = storage.values[:-1]
 
     sums: dict[str, float] = {}
     teacher_kl: list[float] = []
     teacher_clip: list[float] = []
+    explore_kl: list[float] = []
+    explore_clip: list[float] = []
     count = 0
     grad_norms: list[float] = []
     for _ in range(cfg.epochs):
@@ -176,10 +190,12 @@ def ppo_update(
             teach = storage.teacher[:, idx]
             with torch.no_grad():
                 log_ratio = new_logprobs.detach() - old_logprobs[:, idx]
-                teacher_kl.append(_masked_mean((log_ratio.exp() - 1) - log_ratio, teach))
-                teacher_clip.append(
-                    _masked_mean(((log_ratio.exp() - 1).abs() > cfg.clip).float(), teach)
-                )
+                k3 = (log_ratio.exp() - 1) - log_ratio
+                clipped = ((log_ratio.exp() - 1).abs() > cfg.clip).float()
+                teacher_kl.append(_masked_mean(k3, teach))
+                teacher_clip.append(_masked_mean(clipped, teach))
+                explore_kl.append(_masked_mean(k3, ~teach))
+                explore_clip.append(_masked_mean(clipped, ~teach))
 
     out = {k: v / max(count, 1) for k, v in sums.items()}
     out["grad_norm"] = sum(grad_norms) / max(len(grad_norms), 1)
@@ -188,6 +204,8 @@ def ppo_update(
     out["teacher_fraction"] = float(storage.teacher.float().mean())
     out["teacher_approx_kl"] = _nanmean(teacher_kl)
     out["teacher_clipfrac"] = _nanmean(teacher_clip)
+    out["explore_approx_kl"] = _nanmean(explore_kl)
+    out["explore_clipfrac"] = _nanmean(explore_clip)
     return out
 
 
