@@ -65,9 +65,10 @@ def main() -> None:
         "episodes.",
         "",
         "| task | algo | seeds | frames | train return (end) | eval policy + exploit | eval policy alone "
-        "| frames to 0.9 (train) | train return at 500k | approx_kl | clipfrac | teacher approx_kl "
-        "| teacher clipfrac | teacher frac | entropy (end) |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "| frames to 0.9 (train) | train return at 500k | approx_kl (all) | clipfrac (all) "
+        "| explorer-step approx_kl | teacher-step approx_kl | teacher clipfrac | teacher frac "
+        "| entropy (end) |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for env in sorted(by_env, key=lambda e: list(TASKS).index(e) if e in TASKS else 99):
         results = by_env[env]
@@ -85,7 +86,8 @@ def main() -> None:
                 f"| {fmt(s['train_return_final'])} | {fmt(s.get('eval_policy+exploit'))} "
                 f"| {fmt(s.get('eval_policy'))} | {frames_cell(s['frames_to_0.9'], budget)} "
                 f"| {fmt(s['train_return_at_500000'])} | {fmt(s['approx_kl'], 4)} | {fmt(s['clipfrac'])} "
-                f"| {fmt(s['teacher_approx_kl'], 4)} | {fmt(s['teacher_clipfrac'])} "
+                f"| {fmt(s['explore_approx_kl'], 4)} | {fmt(s['teacher_approx_kl'], 4)} "
+                f"| {fmt(s['teacher_clipfrac'])} "
                 f"| {fmt(s['teacher_fraction'])} | {fmt(s['entropy_final'])} |"
             )
     (args.out / "summary.json").write_text(
