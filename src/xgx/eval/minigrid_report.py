@@ -69,6 +69,8 @@ def summarise(
         for key in (
             "approx_kl",
             "clipfrac",
+            "explore_approx_kl",
+            "explore_clipfrac",
             "teacher_approx_kl",
             "teacher_clipfrac",
             "entropy",
