@@ -197,6 +197,8 @@ def main(argv: list[str]) -> int:
             "cpu_count": os.cpu_count(),
             "seconds": time.perf_counter() - t0,
             "lp_num_threads": os.environ.get("LP_NUM_THREADS"),
+            # other processes were using the cores: rates (above all `speedup`) are lower bounds
+            "busy": max(load_before[0], os.getloadavg()[0]) > 0.5 * (os.cpu_count() or 1),
             "command": "xgx bench env " + " ".join(argv),
         }
     )
