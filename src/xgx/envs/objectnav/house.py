@@ -33,7 +33,7 @@ DOOR_WIDTH_M = (0.9, 1.1)
 DOOR_HEIGHT_M = 2.05
 MIN_ROOM_SIDE_M = 2.4
 GRID_SNAP_M = 0.05  # walls and doors on the navigation grid's lines
-GENERATOR_VERSION = 4  # bump when the same seed starts giving a different house (names caches)
+GENERATOR_VERSION = 5  # bump when the same seed starts giving a different house (names caches)
 
 RGBA = tuple[float, float, float, float]
 
@@ -99,7 +99,10 @@ class Part:
     size: tuple[float, float, float]
     rgba: RGBA
     yaw_rad: float = 0.0
-    material: str | None = None
+
+    @property
+    def half_height_m(self) -> float:
+        return {"cylinder": self.size[1], "sphere": self.size[0]}.get(self.kind, self.size[2])
 
 
 @dataclass
@@ -121,8 +124,11 @@ class HouseObject:
 
     @property
     def position(self) -> tuple[float, float, float]:
+        """Centre of the object's bounding box (metres)."""
         cx, cy = self.footprint.center
-        return (cx, cy, 0.5 * self.height_m)
+        z0 = min(p.pos[2] - p.half_height_m for p in self.parts)
+        z1 = max(p.pos[2] + p.half_height_m for p in self.parts)
+        return (cx, cy, 0.5 * (z0 + z1))
 
 
 @dataclass(frozen=True)

@@ -116,7 +116,7 @@ def _remove(house: House, objects: list[HouseObject]) -> None:
         o.object_id = i
 
 
-@functools.lru_cache(maxsize=8)
+@functools.lru_cache(maxsize=32)  # ~2 MB each (grid + geodesic fields)
 def load_scene(seed: int) -> Scene:
     """The scene of house `seed` with the default agent (cached: scenes are immutable in use)."""
     return build_scene(generate_house(seed))
