@@ -88,3 +88,16 @@ def test_learned_last_mile_agent_uses_the_checkpoint(
         make_agent("exploit_lastmile_learned", env)
     with pytest.raises(ValueError, match="unknown option"):
         make_agent("exploit_lastmile_learned", env, checkpoint=ckpt, no_such_option=1)
+
+
+def test_small_components_are_dropped_per_category() -> None:
+    from xgx.perception.segmenter import drop_small_components
+
+    m = np.full((8, 8), -1, np.int32)
+    m[0:2, 0:1] = 3  # 2 pixels of toilet: speckle
+    m[4:8, 4:8] = 3  # 16 pixels of toilet
+    m[0:3, 5:8] = 1  # 9 pixels of bed
+    out = drop_small_components(m, 5)
+    assert (out[0:2, 0] == -1).all() and (out[4:8, 4:8] == 3).all() and (out[0:3, 5:8] == 1).all()
+    assert (drop_small_components(m, 10)[0:3, 5:8] == -1).all()
+    assert np.array_equal(drop_small_components(m, 0), m)

@@ -75,6 +75,8 @@ class SegmenterEvalConfig:
     """segmenter checkpoint (latest.pt of a `xgx segmenter train` run)"""
     threshold: float = 0.5
     """confidence threshold: pixels whose top class probability is lower become -1"""
+    min_component_pixels: int = 0
+    """drop predicted regions smaller than this many pixels (0: keep all)"""
     frames: FrameConfig = field(default_factory=eval_frames_default)
     """validation frames (width / height are replaced by the checkpoint's)"""
     lastmile_episodes: int = 200
@@ -243,7 +245,9 @@ def main(argv: list[str]) -> int:
     ckpt = load_checkpoint(cfg.checkpoint)
     train_frames = ckpt["config"]["frames"]
     width, height = int(train_frames["width"]), int(train_frames["height"])
-    segmenter = LearnedSegmenter.from_checkpoint(cfg.checkpoint, cfg.threshold)
+    segmenter = LearnedSegmenter.from_checkpoint(
+        cfg.checkpoint, cfg.threshold, cfg.min_component_pixels
+    )
     frames_cfg = replace(cfg.frames, width=width, height=height)
     frames = load_or_render(frames_cfg, cfg.progress)
     ev = evaluate_frames(segmenter, frames)
@@ -263,6 +267,7 @@ def main(argv: list[str]) -> int:
             "optim": ckpt["config"]["optim"],
         },
         "threshold": cfg.threshold,
+        "min_component_pixels": cfg.min_component_pixels,
         "val_frames": {**asdict(frames_cfg), "num_frames": len(frames)},
         "per_category": {n: ev["per_class"][n] for n in CLASS_NAMES[1:]},
         "other": ev["per_class"]["other"],

@@ -89,10 +89,13 @@ class DetectorSegmenter:
         return out
 
 
-def load_segmenter(spec: str, threshold: float = 0.5, **kwargs: Any) -> Segmenter:
-    """A learned-segmenter checkpoint (`path.pt`) or a factory `module:function(**kwargs)`."""
+def load_segmenter(
+    spec: str, threshold: float = 0.5, min_component_pixels: int = 0, **kwargs: Any
+) -> Segmenter:
+    """A learned-segmenter checkpoint (`path.pt`, with its `threshold` and
+    `min_component_pixels`) or a factory `module:function(**kwargs)`."""
     if spec.endswith(".pt"):
-        return LearnedSegmenter.from_checkpoint(spec, threshold)
+        return LearnedSegmenter.from_checkpoint(spec, threshold, min_component_pixels)
     module, sep, attr = spec.partition(":")
     if not sep:
         raise ValueError(f"segmenter {spec!r} is neither a .pt checkpoint nor module:factory")

@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Any, Protocol
 
 import numpy as np
+import scipy.ndimage
 import torch
 import torch.nn.functional as F
 
@@ -61,8 +62,25 @@ def to_tensors(rgb: np.ndarray, depth: np.ndarray) -> tuple[torch.Tensor, torch.
     return rgb_t, depth_t
 
 
+def drop_small_components(semantic: np.ndarray, min_pixels: int) -> np.ndarray:
+    """Category ids (H, W) with every 8-connected region of one category smaller than
+    `min_pixels` set to -1 (speckle of a learned mask: a few goal pixels near the agent are
+    enough for the exploit module to STOP)."""
+    out = np.array(semantic, np.int32, copy=True)
+    if min_pixels <= 1:
+        return out
+    for c in np.unique(out[out >= 0]):
+        regions, n = scipy.ndimage.label(out == c, structure=np.ones((3, 3), bool))
+        sizes = np.bincount(regions.ravel(), minlength=n + 1)
+        small = sizes < min_pixels
+        small[0] = False  # background of this category's labelling
+        out[small[regions]] = OTHER
+    return out
+
+
 class LearnedSegmenter:
-    """RGB-D network -> category ids; pixels whose top probability is below `threshold` are -1.
+    """RGB-D network -> category ids; pixels whose top probability is below `threshold` are -1,
+    and so are regions smaller than `min_component_pixels` (0: keep all).
 
     Frames of another resolution are resized to the training resolution (bilinear for RGB,
     nearest for depth) and the mask is resized back (nearest).
@@ -74,19 +92,23 @@ class LearnedSegmenter:
         input_hw: tuple[int, int],
         threshold: float = 0.5,
         source: str = "",
+        min_component_pixels: int = 0,
     ) -> None:
         self.model = model.eval()
         self.input_hw = input_hw
         self.threshold = float(threshold)
         self.source = source
+        self.min_component_pixels = int(min_component_pixels)
 
     @classmethod
-    def from_checkpoint(cls, path: str | Path, threshold: float = 0.5) -> LearnedSegmenter:
+    def from_checkpoint(
+        cls, path: str | Path, threshold: float = 0.5, min_component_pixels: int = 0
+    ) -> LearnedSegmenter:
         ckpt = load_checkpoint(path)
         model = RedNetLite(model_config(ckpt["config"]))
         model.load_state_dict(ckpt["model"])
-        frames = ckpt["config"]["frames"]
-        return cls(model, (int(frames["height"]), int(frames["width"])), threshold, str(path))
+        hw = (int(ckpt["config"]["frames"]["height"]), int(ckpt["config"]["frames"]["width"]))
+        return cls(model, hw, threshold, str(path), min_component_pixels)
 
     @torch.no_grad()
     def probabilities(self, rgb: np.ndarray, depth: np.ndarray) -> torch.Tensor:
@@ -106,6 +128,8 @@ class LearnedSegmenter:
         top, classes = self.probabilities(rgb, depth).max(dim=1)
         out = to_category(classes.numpy())
         out[top.numpy() < self.threshold] = OTHER
+        if self.min_component_pixels > 1:
+            out = np.stack([drop_small_components(m, self.min_component_pixels) for m in out])
         return out
 
     def predict(self, rgb: np.ndarray, depth: np.ndarray) -> np.ndarray:
