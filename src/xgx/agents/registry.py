@@ -27,6 +27,8 @@ AGENTS: dict[str, str] = {
     "random": "xgx.agents.registry:RandomAgent",
     "forward": "xgx.agents.registry:ForwardAgent",
     "exploit_lastmile_learned": "xgx.perception.lastmile:exploit_lastmile_learned",
+    "exploit_lastmile": "xgx.agents.composite:exploit_lastmile",
+    "frontier": "xgx.agents.frontier:frontier_expert",
 }
 
 
