@@ -85,6 +85,7 @@ class CompositeAgent:
         self.stats: Counter[str] = Counter()
         self.log = StepLog()
         self._episode_reasons: Counter[str] = Counter()
+        self._last_action: int | None = None
 
     def reset(self) -> None:
         self.explorer.reset()
@@ -94,6 +95,7 @@ class CompositeAgent:
         self.teacher = False
         self.log = StepLog()
         self._episode_reasons = Counter()
+        self._last_action = None
 
     def episode_info(self) -> dict[str, Any]:
         """Per-episode facts for records and failure analysis (merged into eval records)."""
@@ -104,6 +106,7 @@ class CompositeAgent:
             "explore_steps": phases.count("explore"),
             "switched": "exploit" in phases or "fallback" in phases,
             "last_phase": phases[-1] if phases else None,
+            "stopped_by": phases[-1] if phases and self._last_action == 0 else None,
             "exploit_reasons": dict(self._episode_reasons),
         }
 
@@ -136,6 +139,7 @@ class CompositeAgent:
         self.stats[phase] += 1
         self.log.phases.append(phase)
         self.log.goal_distance_m.append(self.switch.last.distance_m)
+        self._last_action = action
         self.tilt.observe(action)
         observe = getattr(self.explorer, "observe", None)
         if observe is not None:

@@ -26,7 +26,7 @@ from xgx.agents.registry import Agent, factory, make_agent
 from xgx.agents.shortest_path import oracle_poses
 from xgx.envs.objectnav import dataset as ds
 from xgx.envs.objectnav.env import ObjectNavEnv
-from xgx.eval import metrics
+from xgx.eval import failures, metrics
 
 SUMMARY_KEYS = (
     "success",
@@ -98,6 +98,9 @@ def run_episode(env: ObjectNavEnv, agent: Agent, index: int) -> dict[str, Any]:
         if terminated or truncated:
             break
     record = dict(info["metrics"])
+    episode_info = getattr(agent, "episode_info", None)  # e.g. the composite agent's phases
+    if episode_info is not None:
+        record.update(episode_info())
     record["oracle_coverage"] = oracle_coverage(env)
     record["scov"] = metrics.scov_term(
         bool(record["success"]), record["coverage"], record["oracle_coverage"]
@@ -174,6 +177,7 @@ def main(argv: list[str]) -> int:
             )
     seconds = time.perf_counter() - t0
     summary = summarize(records)
+    summary["failures"] = failures.breakdown(records, env.max_steps)
     summary.update(
         {
             "agent": cfg.agent,
