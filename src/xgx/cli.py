@@ -24,6 +24,11 @@ COMMANDS: dict[tuple[str, ...], tuple[str, str, str]] = {
     ("bench", "env"): ("xgx.envs.objectnav.bench", "main", "ObjectNav env and renderer throughput"),
     ("segmenter", "train"): ("xgx.perception.train", "main", "train the RGB-D segmenter"),
     ("segmenter", "eval"): ("xgx.perception.evaluate", "main", "segmenter IoU + last-mile effect"),
+    ("bench", "exploit"): (
+        "xgx.exploit.bench",
+        "main",
+        "exploit module time per step (closed loop)",
+    ),
 }
 
 
