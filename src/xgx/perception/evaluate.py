@@ -151,6 +151,18 @@ def write_examples(
     plt.close(fig)
 
 
+def failure_modes(records: list[dict[str, Any]]) -> dict[str, int]:
+    """How the failed episodes ended: an early STOP (within 3 steps), a STOP near the goal
+    (within 0.5 m of a view point), or the step limit."""
+    failed = [r for r in records if not r["success"]]
+    return {
+        "failed": len(failed),
+        "stopped_within_3_steps": sum(r["num_steps"] <= 3 for r in failed),
+        "ended_within_0.5m_of_a_view_point": sum(r["distance_to_goal"] <= 0.5 for r in failed),
+        "hit_the_step_limit": sum(r["num_steps"] >= 500 for r in failed),
+    }
+
+
 def _advance(bar: Progress, task: Any, _record: object) -> None:
     bar.advance(task)
 
@@ -221,6 +233,7 @@ def lastmile_comparison(
             "only_learned_succeeds": sum(lr and not g for g, lr in zip(gt, le, strict=True)),
             "both_fail": sum(not g and not lr for g, lr in zip(gt, le, strict=True)),
         },
+        "failures": {name: failure_modes(rs) for name, rs in records.items()},
         "phase_steps": stats,
         "per_category": per_category,
     }
