@@ -7,12 +7,12 @@ from typing import Any
 
 import numpy as np
 import pytest
+from perception_testkit import tiny_config, tiny_frames
 
 from xgx.agents.registry import make_agent
 from xgx.envs.objectnav import dataset as ds
 from xgx.envs.objectnav.env import ObjectNavEnv
 from xgx.perception.external import Detection, DetectorSegmenter, load_segmenter
-from xgx.perception.frames import Frames
 from xgx.perception.segmenter import GroundTruthSegmenter, LearnedSegmenter
 from xgx.perception.train import train
 
@@ -74,10 +74,8 @@ def test_load_segmenter_takes_a_factory_or_rejects_a_bad_spec() -> None:
         load_segmenter("no_colon_here")
 
 
-def test_learned_last_mile_agent_uses_the_checkpoint(
-    env: Any, tiny_frames: Frames, tiny_config: Any, tmp_path: Path
-) -> None:
-    train(tiny_config(2), tiny_frames, None, tmp_path)
+def test_learned_last_mile_agent_uses_the_checkpoint(env: Any, tmp_path: Path) -> None:
+    train(tiny_config(2), tiny_frames(), None, tmp_path)
     ckpt = str(tmp_path / "latest.pt")
     agent: Any = make_agent("exploit_lastmile_learned", env, checkpoint=ckpt, threshold=0.3)
     assert isinstance(agent.segmenter, LearnedSegmenter) and agent.segmenter.threshold == 0.3

@@ -4,13 +4,12 @@ from __future__ import annotations
 
 import dataclasses
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 import pytest
 import torch
+from perception_testkit import tiny_config, tiny_frames
 
-from xgx.perception.frames import Frames
 from xgx.perception.labels import to_class
 from xgx.perception.model import ModelConfig, RedNetLite
 from xgx.perception.segmenter import LearnedSegmenter
@@ -25,93 +24,89 @@ def test_network_shapes_and_stride_check() -> None:
         net(torch.zeros(1, 3, 40, 64), torch.zeros(1, 1, 40, 64))
 
 
-def test_batch_flip_moves_labels_with_pixels(tiny_frames: Frames, tiny_config: Any) -> None:
+def test_batch_flip_moves_labels_with_pixels() -> None:
     optim = tiny_config(1).optim
     rng = np.random.default_rng(0)
     flips = dataclasses.replace(optim, flip=True, color_gain=0.0)
     for _ in range(8):  # at least one flipped and one unflipped frame, almost surely
-        rgb, depth, target = make_batch(tiny_frames, np.array([0]), rng, flips)
-        plain = to_class(tiny_frames.semantic[0])
+        rgb, depth, target = make_batch(tiny_frames(), np.array([0]), rng, flips)
+        plain = to_class(tiny_frames().semantic[0])
         flipped = np.array_equal(target[0].numpy(), plain[:, ::-1])
         assert flipped or np.array_equal(target[0].numpy(), plain)
-        ref = tiny_frames.rgb[0][:, ::-1] if flipped else tiny_frames.rgb[0]
+        ref = tiny_frames().rgb[0][:, ::-1] if flipped else tiny_frames().rgb[0]
         assert np.array_equal(rgb[0].permute(1, 2, 0).numpy(), ref.astype(np.float32))
         assert rgb.is_contiguous() and depth.shape == (1, 1, 32, 32)
 
 
-def test_class_weights_favour_rare_classes(tiny_frames: Frames) -> None:
-    w = class_weights(tiny_frames.semantic, 0.5)
-    present = np.unique(to_class(tiny_frames.semantic))
+def test_class_weights_favour_rare_classes() -> None:
+    w = class_weights(tiny_frames().semantic, 0.5)
+    present = np.unique(to_class(tiny_frames().semantic))
     assert 0 in present and len(present) > 1
     assert all(w[0] < w[c] for c in present if c != 0)  # "other" dominates: lowest weight
 
 
-def test_learning_rate_warms_up_then_decays(tiny_config: Any) -> None:
+def test_learning_rate_warms_up_then_decays() -> None:
     optim = tiny_config(100).optim
     assert learning_rate(0, optim) < learning_rate(9, optim) == pytest.approx(optim.lr)
     assert learning_rate(99, optim) == pytest.approx(0.05 * optim.lr, rel=0.01)
 
 
-def test_tiny_run_overfits_and_checkpoint_gives_identical_masks(
-    tiny_frames: Frames, tiny_config: Any, tmp_path: Path
-) -> None:
+def test_tiny_run_overfits_and_checkpoint_gives_identical_masks(tmp_path: Path) -> None:
     cfg = tiny_config(200, color_gain=0.0, flip=False)
-    result = train(cfg, tiny_frames, None, tmp_path)
+    result = train(cfg, tiny_frames(), None, tmp_path)
     losses = [row["loss"] for row in result["history"]]
     assert losses[-1] < 0.25 * losses[0]
     live = LearnedSegmenter(result["model"], (32, 32), threshold=0.0)
-    pred = live.predict_batch(tiny_frames.rgb, tiny_frames.depth_m.astype(np.float32))
-    assert (pred == tiny_frames.semantic).mean() > 0.95
-    objects = tiny_frames.semantic >= 0
-    assert objects.any() and (pred[objects] == tiny_frames.semantic[objects]).mean() > 0.8
+    pred = live.predict_batch(tiny_frames().rgb, tiny_frames().depth_m.astype(np.float32))
+    assert (pred == tiny_frames().semantic).mean() > 0.95
+    objects = tiny_frames().semantic >= 0
+    assert objects.any() and (pred[objects] == tiny_frames().semantic[objects]).mean() > 0.8
     loaded = LearnedSegmenter.from_checkpoint(tmp_path / "latest.pt", threshold=0.0)
     assert loaded.input_hw == (32, 32)
-    again = loaded.predict_batch(tiny_frames.rgb, tiny_frames.depth_m.astype(np.float32))
+    again = loaded.predict_batch(tiny_frames().rgb, tiny_frames().depth_m.astype(np.float32))
     assert np.array_equal(pred, again)
     assert (tmp_path / "ckpt" / "ckpt_200.pt").exists() and (tmp_path / "config.yaml").exists()
 
 
-def test_resume_continues_exactly(tiny_frames: Frames, tiny_config: Any, tmp_path: Path) -> None:
+def test_resume_continues_exactly(tmp_path: Path) -> None:
     # warm-up (10 steps) covers all 6 steps, so the schedule does not depend on the total
-    straight = train(tiny_config(6), tiny_frames, None, tmp_path / "a")
-    train(tiny_config(3), tiny_frames, None, tmp_path / "b")
-    resumed = train(tiny_config(6), tiny_frames, None, tmp_path / "b", resume=True)
+    straight = train(tiny_config(6), tiny_frames(), None, tmp_path / "a")
+    train(tiny_config(3), tiny_frames(), None, tmp_path / "b")
+    resumed = train(tiny_config(6), tiny_frames(), None, tmp_path / "b", resume=True)
     assert resumed["step"] == 6 and len(resumed["history"]) == 3
     a, b = straight["model"].state_dict(), resumed["model"].state_dict()
     assert all(torch.equal(a[k], b[k]) for k in a)
 
 
-def test_confidence_threshold_turns_unsure_pixels_into_other(tiny_frames: Frames) -> None:
+def test_confidence_threshold_turns_unsure_pixels_into_other() -> None:
     net = RedNetLite(ModelConfig(widths=(8, 16, 16), groups=4))
     with torch.no_grad():  # an untrained net is unsure everywhere: top probability ~1/7
         sure = LearnedSegmenter(net, (32, 32), threshold=0.0).predict(
-            tiny_frames.rgb[0], tiny_frames.depth_m[0].astype(np.float32)
+            tiny_frames().rgb[0], tiny_frames().depth_m[0].astype(np.float32)
         )
         unsure = LearnedSegmenter(net, (32, 32), threshold=0.99).predict(
-            tiny_frames.rgb[0], tiny_frames.depth_m[0].astype(np.float32)
+            tiny_frames().rgb[0], tiny_frames().depth_m[0].astype(np.float32)
         )
     assert sure.shape == (32, 32) and sure.dtype == np.int32
     assert (unsure == -1).all() and sure.min() >= -1 and sure.max() <= 5
 
 
-def test_exported_model_predicts_like_the_checkpoint(
-    tiny_frames: Frames, tiny_config: Any, tmp_path: Path
-) -> None:
+def test_exported_model_predicts_like_the_checkpoint(tmp_path: Path) -> None:
     from xgx.perception.segmenter import export_model
 
-    train(tiny_config(3), tiny_frames, None, tmp_path)
+    train(tiny_config(3), tiny_frames(), None, tmp_path)
     slim = export_model(tmp_path / "latest.pt", tmp_path / "slim.pt")
     assert slim.stat().st_size < (tmp_path / "latest.pt").stat().st_size
     a = LearnedSegmenter.from_checkpoint(tmp_path / "latest.pt", 0.0)
     b = LearnedSegmenter.from_checkpoint(slim, 0.0)
-    rgb, depth = tiny_frames.rgb, tiny_frames.depth_m.astype(np.float32)
+    rgb, depth = tiny_frames().rgb, tiny_frames().depth_m.astype(np.float32)
     assert np.array_equal(a.predict_batch(rgb, depth), b.predict_batch(rgb, depth))
 
 
-def test_single_frame_depth_layouts_agree_with_the_batch(tiny_frames: Frames) -> None:
+def test_single_frame_depth_layouts_agree_with_the_batch() -> None:
     net = RedNetLite(ModelConfig(widths=(8, 16, 16), groups=4))
     seg = LearnedSegmenter(net, (32, 32), threshold=0.0)
-    rgb, depth = tiny_frames.rgb, tiny_frames.depth_m.astype(np.float32)
+    rgb, depth = tiny_frames().rgb, tiny_frames().depth_m.astype(np.float32)
     batch = seg.predict_batch(rgb, depth)
     assert np.array_equal(seg.predict(rgb[1], depth[1]), batch[1])  # (H, W)
     assert np.array_equal(seg.predict(rgb[1], depth[1][..., None]), batch[1])  # (H, W, 1): env
