@@ -21,6 +21,7 @@ import numpy as np
 from xgx.exploit.camera import PinholeCamera
 from xgx.exploit.module import ExploitConfig, ExploitModule
 from xgx.exploit.switch import PhaseSwitch, SwitchConfig
+from xgx.perception.interface import Segmenter
 
 LOOK_UP, LOOK_DOWN = 4, 5
 
@@ -29,10 +30,6 @@ class Explorer(Protocol):
     def reset(self) -> None: ...
 
     def act(self, obs: dict[str, np.ndarray]) -> int: ...
-
-
-class Segmenter(Protocol):
-    def predict(self, rgb: np.ndarray, depth: np.ndarray) -> np.ndarray: ...
 
 
 @dataclass

@@ -108,14 +108,17 @@ def plot_returns(results: list[dict[str, Any]], path: Path, title: str = "") -> 
         length = min(len(r["curve"]) for r in runs)
         frames = np.array([row["frames"] for row in runs[0]["curve"][:length]])
         ys = np.array([[row["train_return"] for row in r["curve"][:length]] for r in runs])
-        full = np.array(
-            [[row.get("window_full", 1) for row in r["curve"][:length]] for r in runs]
-        ).all(0)
+        full = np.asarray(
+            np.array(
+                [[row.get("window_full", 1) for row in r["curve"][:length]] for r in runs],
+                dtype=bool,
+            ).all(axis=0)
+        )
         color = COLORS.get(algo)
         mean, low, high = ys.mean(0), ys.min(0), ys.max(0)
         # before every seed has 100 finished episodes the window over-represents short (successful)
         # episodes: drawn faded, and not used for "frames to 0.9"
-        early = ~full
+        early = np.array(~full)
         early[1:] |= ~full[:-1]  # include the first full point so the two parts join
         ax.plot(np.where(early, frames, np.nan), mean, color=color, alpha=0.35, linestyle="--")
         ax.plot(

@@ -13,19 +13,16 @@ from __future__ import annotations
 
 import hashlib
 from pathlib import Path
-from typing import Any, Protocol
+from typing import Any
 
 import numpy as np
 import scipy.ndimage
 import torch
 import torch.nn.functional as F
 
+from xgx.perception.interface import Segmenter as Segmenter  # re-exported
 from xgx.perception.labels import OTHER, to_category
 from xgx.perception.model import ModelConfig, RedNetLite
-
-
-class Segmenter(Protocol):
-    def predict(self, rgb: np.ndarray, depth: np.ndarray) -> np.ndarray: ...
 
 
 class GroundTruthSegmenter:

@@ -98,9 +98,11 @@ class ObjectNavEncoder(nn.Module):
 
     def image(self, obs: dict[str, torch.Tensor]) -> torch.Tensor:
         """(B, C, h, w) float input of the ResNet: RGB in [0, 1] (+ depth / max_depth)."""
-        x = obs["rgb"].permute(0, 3, 1, 2).float() / 255.0
+        # .contiguous(): backward through a conv on a permuted (channels-last) input corrupts the
+        # heap with torch 2.13 on CPU (seen by the segmenter's training)
+        x = obs["rgb"].permute(0, 3, 1, 2).contiguous().float() / 255.0
         if self.cfg.use_depth:
-            d = obs["depth"].permute(0, 3, 1, 2).float() / self.cfg.max_depth_m
+            d = obs["depth"].permute(0, 3, 1, 2).contiguous().float() / self.cfg.max_depth_m
             x = torch.cat([x, d], dim=1)
         if tuple(x.shape[-2:]) != self.cfg.image_hw:
             x = F.interpolate(x, size=self.cfg.image_hw, mode="area")
