@@ -9,7 +9,7 @@ SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 export MUJOCO_GL ?= egl
 export PYOPENGL_PLATFORM ?= egl
 
-.PHONY: demo test test-slow lint types bench system-deps venv clean
+.PHONY: demo test test-slow lint types bench bench-minigrid bench-objectnav bench-exploit system-deps venv clean
 
 system-deps:
 	@missing=""; for p in $(APT_PACKAGES); do dpkg -s $$p >/dev/null 2>&1 || missing="$$missing $$p"; done; \
@@ -44,8 +44,21 @@ test: lint types
 test-slow: $(STAMP)
 	$(BIN)/pytest -q -m slow
 
+# quick throughput checks (JSON); run them on an idle machine
 bench: $(STAMP)
 	$(BIN)/xgx bench trainer --env empty --frames 100000 --json
+	$(BIN)/xgx bench env --resolution 128 --steps 2000 --json
+	$(BIN)/xgx bench exploit --json
+
+# the full benchmarks behind results/ (long: see each script's header)
+bench-minigrid: $(STAMP)
+	benchmarks/minigrid.sh
+
+bench-objectnav: $(STAMP)
+	benchmarks/objectnav.sh
+
+bench-exploit: $(STAMP)
+	benchmarks/exploit_lastmile.sh
 
 clean:
 	rm -rf $(VENV) runs .pytest_cache .mypy_cache .ruff_cache
