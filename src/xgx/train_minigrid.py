@@ -419,11 +419,11 @@ def evaluate(
     teacher_frac: list[float] = []
     done_count = [0] * num_envs
     generator = torch.Generator().manual_seed(cfg.seed + seed_offset)
+    mode: Algo = "xgx" if use_exploit else "ppo"  # who acts while the goal is in view
     while sum(done_count) < episodes:
         logits, _, hidden = policy.forward_step(obs_to_tensor(obs_np), hidden, start, prev)
         sampled = torch.multinomial(torch.softmax(logits, -1), 1, generator=generator).squeeze(-1)
-        algo: Algo = "xgx" if use_exploit else "ppo"
-        executed, teacher = _exploit_override(algo, obs_np["image"], sampled)
+        executed, teacher = _exploit_override(mode, obs_np["image"], sampled)
         obs_np, reward, terminated, truncated, _ = envs.step(executed.numpy())
         ep_return += reward
         ep_len += 1
