@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 
 from xgx.envs.objectnav.house import House, Part
+from xgx.exploit.camera import PinholeIntrinsics
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
@@ -36,7 +37,7 @@ Z_FAR_M = 50.0
 
 
 @dataclass(frozen=True)
-class Camera:
+class Camera(PinholeIntrinsics):
     """Pinhole camera of the agent: resolution, horizontal field of view, height and tilt."""
 
     width: int = 640
@@ -53,22 +54,6 @@ class Camera:
     """depth below this is reported as 0 (invalid)"""
     max_depth_m: float = 10.0
     """depth beyond this is reported as 0 (invalid)"""
-
-    @property
-    def fx(self) -> float:
-        return (self.width / 2) / math.tan(self.hfov_rad / 2)
-
-    @property
-    def fy(self) -> float:
-        return self.fx  # square pixels
-
-    @property
-    def cx(self) -> float:
-        return self.width / 2
-
-    @property
-    def cy(self) -> float:
-        return self.height / 2
 
     @property
     def vfov_rad(self) -> float:
