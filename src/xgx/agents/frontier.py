@@ -46,6 +46,10 @@ class FrontierConfig:
     """image columns used to trace free space"""
     min_frontier_cells: int = 3
     """frontier cells with fewer frontier neighbours (3x3) are noise"""
+    collision_min_move_m: float = 0.05
+    """a move_forward that moved less than this hit something: mark it on the map"""
+    collision_width_m: float = 0.4
+    """width of the obstacle marked in front of the agent after a collision"""
     max_spin_steps: int = 12
     """turns in place before trying a forward step anyway"""
 
@@ -83,10 +87,9 @@ class FrontierExplorer:
         if (
             self._last_action == MOVE_FORWARD
             and last is not None
-            and math.dist(pose[:2], last[:2]) < 0.05
+            and math.dist(pose[:2], last[:2]) < cfg.collision_min_move_m
         ):
-            ahead = np.array([[0.28, o] for o in np.linspace(-0.2, 0.2, 5)])
-            self.map.add_obstacles(agent_to_episode(ahead, pose))  # bumped into something
+            self.map.mark_blocked_ahead(pose, self.planner.agent_radius_m, cfg.collision_width_m)
         self._last_pose = pose
         depth = np.asarray(obs["depth"], dtype=np.float64).reshape(cam.height, cam.width)
         stride = max(1, cam.width // 160)
