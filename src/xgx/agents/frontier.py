@@ -21,6 +21,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from scipy import ndimage
 
 from xgx.agents.composite import CompositeAgent, camera_of, tilt_of
 from xgx.exploit.camera import PinholeCamera, agent_pose, agent_to_episode, backproject
@@ -52,6 +53,10 @@ class FrontierConfig:
     """width of the obstacle marked in front of the agent after a collision"""
     max_spin_steps: int = 12
     """turns in place before trying a forward step anyway"""
+    reached_radius_m: float = 1.0
+    """frontier cells that came this close to the agent are done: the camera cannot see the
+    floor there (at 0.88 m with a 79 degree field of view it starts ~1.07 m ahead), so such a
+    cell would stay a frontier forever and trap the agent"""
 
 
 class FrontierExplorer:
@@ -66,6 +71,7 @@ class FrontierExplorer:
         self.planner = PlannerConfig(stop_distance_m=0.3, window_margin_m=1.0)
         self.map = LocalMap((0.0, 0.0), self.cfg.map_size_m, self.cfg.cell_m)
         self.free = np.zeros_like(self.map.obstacles)
+        self.reached = np.zeros_like(self.map.obstacles)
         self._spin = 0
         self._last_pose: tuple[float, float, float] | None = None
         self._last_action: int | None = None
@@ -73,6 +79,7 @@ class FrontierExplorer:
     def reset(self) -> None:
         self.map = LocalMap((0.0, 0.0), self.cfg.map_size_m, self.cfg.cell_m)
         self.free = np.zeros_like(self.map.obstacles)
+        self.reached = np.zeros_like(self.map.obstacles)
         self._spin = 0
         self._last_pose = None
         self._last_action = None
@@ -100,51 +107,70 @@ class FrontierExplorer:
         self._trace_free(depth, pose)
         ix, iy = self.map.to_cells(np.array([pose[:2]]))
         self.free[ix, iy] = True
+        self._mark_reached(pose)
         return pose
 
+    def _mark_reached(self, pose: tuple[float, float, float]) -> None:
+        r = self.cfg.reached_radius_m / self.cfg.cell_m
+        ix, iy = self.map.to_cells(np.array([pose[:2]]))
+        if ix.size == 0:
+            return
+        k = int(np.ceil(r))
+        x0, y0 = max(ix[0] - k, 0), max(iy[0] - k, 0)
+        x1, y1 = min(ix[0] + k + 1, self.map.n), min(iy[0] + k + 1, self.map.n)
+        xs, ys = np.ogrid[x0:x1, y0:y1]
+        self.reached[x0:x1, y0:y1] |= (xs - ix[0]) ** 2 + (ys - iy[0]) ** 2 <= r**2
+
     def _trace_free(self, depth: np.ndarray, pose: tuple[float, float, float]) -> None:
-        """Mark free cells along `rays` column rays up to the nearest obstacle point."""
+        """Mark free cells along `rays` column rays, each up to 0.15 m short of the nearest
+        obstacle point of its column (or the sensing range); columns without valid depth are
+        skipped. All rays at once: one (rays, samples) grid of points."""
         cfg, cam = self.cfg, self.camera
         cols = np.linspace(0, cam.width - 1, cfg.rays).astype(int)
-        sub = np.zeros_like(depth, dtype=bool)
-        sub[:, cols] = True
-        pts = backproject(depth, cam, self.tilt_rad, mask=sub)
-        v, u = np.nonzero(sub & np.isfinite(depth) & (depth > 0))
-        band = (pts[:, 2] >= cfg.obstacle_min_height_m) & (pts[:, 2] <= cfg.obstacle_max_height_m)
-        planar = np.hypot(pts[:, 0], pts[:, 1])
-        for c in cols:
-            in_col = u == c
-            if not in_col.any():
-                continue
-            blocked = planar[in_col & band]
-            reach = min(
-                float(blocked.min()) - 0.15 if blocked.size else cfg.sensing_range_m,
-                cfg.sensing_range_m,
-            )
-            if not blocked.size and not (in_col & ~band).any():
-                continue
-            angle = -math.atan((c + 0.5 - cam.cx) / cam.fx)  # left of the optical axis is positive
-            r = np.arange(0.0, max(reach, 0.0), cfg.cell_m / 2)
-            ray = np.stack([r * math.cos(angle), r * math.sin(angle)], axis=1)
-            ix, iy = self.map.to_cells(agent_to_episode(ray, pose))
-            self.free[ix, iy] = True
+        z = depth[:, cols]  # (H, R)
+        valid = np.isfinite(z) & (z > 0)
+        z = np.where(valid, z, 0.0)
+        x_cam = (cols + 0.5 - cam.cx)[None, :] * z / cam.fx
+        y_cam = (np.arange(cam.height) + 0.5 - cam.cy)[:, None] * z / cam.fy
+        cos_t, sin_t = math.cos(self.tilt_rad), math.sin(self.tilt_rad)
+        forward = z * cos_t + y_cam * sin_t
+        up = cam.height_m + z * sin_t - y_cam * cos_t
+        band = valid & (up >= cfg.obstacle_min_height_m) & (up <= cfg.obstacle_max_height_m)
+        planar = np.where(band, np.hypot(forward, x_cam), np.inf)
+        nearest = planar.min(axis=0)  # (R,), inf where the column has no obstacle point
+        reach = np.minimum(nearest - 0.15, cfg.sensing_range_m)
+        reach = np.where(valid.any(axis=0), reach, 0.0)
+        angle = -np.arctan((cols + 0.5 - cam.cx) / cam.fx)  # left of the optical axis: positive
+        r = np.arange(0.0, cfg.sensing_range_m, cfg.cell_m / 2)
+        keep = r[None, :] < reach[:, None]  # (R, S)
+        fwd = (r[None, :] * np.cos(angle)[:, None])[keep]
+        left = (r[None, :] * np.sin(angle)[:, None])[keep]
+        ix, iy = self.map.to_cells(agent_to_episode(np.stack([fwd, left], axis=1), pose))
+        self.free[ix, iy] = True
 
     def frontier(self) -> np.ndarray:
-        """(n, n) bool: free, not an obstacle, with an unknown 4-neighbour; small clusters dropped."""
+        """(n, n) bool: free, not an obstacle, with an unknown 4-neighbour, not reached; small
+        clusters dropped. Computed on the bounding box of the known cells (the rest of the map is unknown)."""
         known = self.free | self.map.obstacles
-        unknown = ~known
+        out = np.zeros_like(known)
+        rows, cols = np.nonzero(known.any(axis=1))[0], np.nonzero(known.any(axis=0))[0]
+        if rows.size == 0:
+            return out
+        x0, x1 = max(rows[0] - 2, 0), min(rows[-1] + 3, known.shape[0])
+        y0, y1 = max(cols[0] - 2, 0), min(cols[-1] + 3, known.shape[1])
+        unknown = ~known[x0:x1, y0:y1]
         nb = np.zeros_like(unknown)
         nb[1:] |= unknown[:-1]
         nb[:-1] |= unknown[1:]
         nb[:, 1:] |= unknown[:, :-1]
         nb[:, :-1] |= unknown[:, 1:]
-        f = self.free & ~self.map.obstacles & nb
+        f = self.free[x0:x1, y0:y1] & ~self.map.obstacles[x0:x1, y0:y1] & nb
+        f &= ~self.reached[x0:x1, y0:y1]
         if self.cfg.min_frontier_cells > 1:
-            from scipy import ndimage
-
             count = ndimage.convolve(f.astype(np.int32), np.ones((3, 3), np.int32), mode="constant")
             f &= count >= self.cfg.min_frontier_cells
-        return f
+        out[x0:x1, y0:y1] = f
+        return out
 
     def act(self, obs: dict[str, Any]) -> int:
         pose = self.update_map(obs)
