@@ -74,7 +74,7 @@ class CompositeAgent:
         tilt: TiltTracker | None = None,
     ) -> None:
         self.explorer = explorer
-        self.switch = PhaseSwitch(switch)
+        self.switch = PhaseSwitch(switch, camera)
         self.exploit = ExploitModule(camera, exploit)
         self.segmenter = segmenter
         self.tilt = tilt or TiltTracker()
