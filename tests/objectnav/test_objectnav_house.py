@@ -54,3 +54,24 @@ def test_colours_are_shared_across_categories() -> None:
     for category in CATEGORIES:
         colours = [c for c, cats in owners.items() if category in cats]
         assert all(len(owners[c]) > 1 for c in colours), category
+
+
+def test_every_object_part_stays_inside_its_footprint() -> None:
+    """A part overhanging the footprint pokes through the wall the object stands against (plant
+    leaves did by 0.15 m, generator v5): the goal was then seen, and stopped at, from the next
+    room. Knobs and a toilet bowl's front overhang by up to 3.4 cm: less than the room's own 5 cm
+    wall slab, so nothing reaches the other side of a wall."""
+    import numpy as np
+
+    from xgx.envs.objectnav.house import FURNITURE, WALL_HALF_THICKNESS_M
+
+    rng = np.random.default_rng(0)
+    tol = WALL_HALF_THICKNESS_M - 0.01
+    for name, (_, builder, w_range, d_range) in FURNITURE.items():
+        for _ in range(20):
+            w, d = float(rng.uniform(*w_range)), float(rng.uniform(*d_range))
+            parts, _top = builder(rng, w, d)
+            for p in parts:
+                hx, hy = (p.size[0], p.size[0]) if p.kind == "cylinder" else p.size[:2]
+                assert abs(p.pos[0]) + hx <= w / 2 + tol, (name, p)
+                assert abs(p.pos[1]) + hy <= d / 2 + tol, (name, p)

@@ -33,7 +33,7 @@ DOOR_WIDTH_M = (0.9, 1.1)
 DOOR_HEIGHT_M = 2.05
 MIN_ROOM_SIDE_M = 2.4
 GRID_SNAP_M = 0.05  # walls and doors on the navigation grid's lines
-GENERATOR_VERSION = 5  # bump when the same seed starts giving a different house (names caches)
+GENERATOR_VERSION = 6  # bump when the same seed starts giving a different house (names caches)
 
 RGBA = tuple[float, float, float, float]
 
@@ -353,14 +353,17 @@ def build_toilet(rng: np.random.Generator, w: float, d: float) -> tuple[list[_Lo
 
 def build_plant(rng: np.random.Generator, w: float, d: float) -> tuple[list[_Local], float]:
     pot, leaf = _pick(rng, POTS), _pick(rng, GREENS)
-    r, pot_h = 0.5 * min(w, d) - 0.02, float(rng.uniform(0.28, 0.4))
+    # every part stays inside the footprint (half-size `h`): leaves that overhung it by 0.15 m
+    # poked through the wall behind a plant in a corner (generator v5)
+    h, pot_h = 0.5 * min(w, d), float(rng.uniform(0.28, 0.4))
+    r = h - 0.1
     top = float(rng.uniform(0.8, 1.4))
     parts = [
         _cyl(0, 0, 0, pot_h, r, pot),
         _cyl(0, 0, pot_h, pot_h + 0.02, r - 0.02, WOODS[3]),
         _cyl(0, 0, pot_h, top - 0.15, 0.025, WOODS[1]),
-        _ell(0, 0, top - 0.2, r + 0.1, r + 0.1, 0.22, leaf),
-        _ell(0.05, -0.04, pot_h + 0.3, r + 0.12, r + 0.06, 0.14, leaf),
+        _ell(0, 0, top - 0.2, h - 0.01, h - 0.01, 0.22, leaf),
+        _ell(0.03, -0.02, pot_h + 0.3, h - 0.04, h - 0.06, 0.14, leaf),
     ]
     return parts, top
 
