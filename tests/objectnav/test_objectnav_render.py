@@ -133,3 +133,29 @@ def test_camera_intrinsics_and_presets() -> None:
     assert camera_preset("128").width == 128 and camera_preset("320x240").height == 240
     with pytest.raises(ValueError, match="unknown camera preset"):
         camera_preset("huge")
+
+
+def test_renderers_in_one_process_do_not_draw_into_each_other() -> None:
+    """Two renderers of different sizes and houses, frames interleaved, a third one closed in
+    between: each gives the frames it gives alone (renderers used to draw into whichever GL
+    context was made current last, or into none after another renderer closed)."""
+    poses = [(1.5, 1.5, 0.3), (2.0, 1.2, 2.0), (1.2, 2.2, -1.0)]
+
+    def solo(camera: str, seed: int) -> list[np.ndarray]:
+        r = HouseRenderer(camera_preset(camera))
+        r.set_house(generate_house(seed))
+        frames = [r.render(*p).rgb for p in poses]
+        r.close()
+        return frames
+
+    small_alone, large_alone = solo("32x32", 3), solo("128", 4)
+    small, large = HouseRenderer(camera_preset("32x32")), HouseRenderer(camera_preset("128"))
+    small.set_house(generate_house(3))
+    large.set_house(generate_house(4))  # the last context made current
+    for k, p in enumerate(poses):
+        other = HouseRenderer(camera_preset("64x48"))
+        other.close()  # frees its context: none is current now
+        np.testing.assert_array_equal(small.render(*p).rgb, small_alone[k])
+        np.testing.assert_array_equal(large.render(*p).rgb, large_alone[k])
+    small.close()
+    large.close()

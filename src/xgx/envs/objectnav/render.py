@@ -186,6 +186,10 @@ class Frame:
     semantic: np.ndarray
 
 
+_CURRENT: int | None = None
+"""id() of the renderer whose GL context is current in this process"""
+
+
 class HouseRenderer:
     """Renders a house from the agent's camera; one EGL context, rebuilt scene per house.
 
@@ -203,7 +207,7 @@ class HouseRenderer:
             os.environ.setdefault("LP_NUM_THREADS", "0")
         self.camera = camera
         self._gl: Any = gl_context.GLContext(camera.width, camera.height)
-        self._gl.make_current()
+        self._make_current()
         self._rect = mujoco.MjrRect(0, 0, camera.width, camera.height)
         self._rgb = np.empty((camera.height, camera.width, 3), np.uint8)
         self._ids = np.empty((camera.height, camera.width, 3), np.uint8)
@@ -218,7 +222,7 @@ class HouseRenderer:
         data = mujoco.MjData(model)
         mujoco.mj_kinematics(model, data)
         mujoco.mj_camlight(model, data)
-        self._gl.make_current()
+        self._make_current()
         if self._context is not None:
             self._context.free()
         self._context = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_100.value)
@@ -259,6 +263,7 @@ class HouseRenderer:
     def render(self, x_m: float, y_m: float, yaw_rad: float, tilt_rad: float = 0.0) -> Frame:
         if self.model is None or self._context is None:
             raise RuntimeError("HouseRenderer.render called before set_house")
+        self._make_current()
         cam = self.camera
         self._data.cam_xpos[0] = (x_m, y_m, cam.height_m)
         self._data.cam_xmat[0] = camera_rotation(yaw_rad, tilt_rad).ravel()
@@ -327,7 +332,17 @@ class HouseRenderer:
         spread = np.arcsin(np.minimum(1.0, r / np.maximum(dist, 1e-6)))
         return self._always | (dist <= r + Z_NEAR_M) | (bearing - spread <= half)
 
+    def _make_current(self) -> None:
+        """Bind this renderer's GL context. Every renderer has its own; without this, a second
+        renderer in the process (an evaluation env beside a training env) made its context
+        current and the first one drew into the other's framebuffer (wrong frames, no error)."""
+        global _CURRENT
+        if id(self) != _CURRENT:
+            self._gl.make_current()
+            _CURRENT = id(self)
+
     def close(self) -> None:
+        global _CURRENT
         if self._context is not None:
             self._gl.make_current()
             self._context.free()
@@ -335,6 +350,7 @@ class HouseRenderer:
         if self._gl is not None:
             self._gl.free()
             self._gl = None
+        _CURRENT = None
 
     def __del__(self) -> None:
         with contextlib.suppress(Exception):  # interpreter shutdown: GL may already be gone
