@@ -38,6 +38,7 @@ from xgx.envs.minigrid import make_vector_env, resolve_env_id
 from xgx.exploit.grid_bfs import plan_actions
 from xgx.policy.actor_critic import RecurrentActorCritic
 from xgx.policy.grid_encoder import GridEncoder
+from xgx.utils.checkpoint import read_checkpoint, write_checkpoint
 
 Algo = Literal["ppo", "xgx"]
 CURVE_FIELDS = (
@@ -155,27 +156,12 @@ def save_checkpoint(
             "python": random.getstate(),
         },
     }
-    (run_dir / "ckpt").mkdir(parents=True, exist_ok=True)
-    path = run_dir / "ckpt" / f"ckpt_{frames}.pt"
-    torch.save(state, path)
-    tmp = run_dir / "latest.pt.tmp"
-    shutil.copyfile(path, tmp)
-    tmp.replace(run_dir / "latest.pt")
-    return path
+    return write_checkpoint(run_dir, state, frames)
 
 
 def load_checkpoint(path: Path) -> dict[str, Any]:
     """Load a checkpoint written by `save_checkpoint`; a one-line error if it is not one."""
-    try:
-        state = torch.load(path, map_location="cpu", weights_only=False)
-    except Exception as exc:  # torch raises several types for a corrupt file
-        raise RuntimeError(
-            f"checkpoint {path} is unreadable ({type(exc).__name__}: {exc})"
-        ) from exc
-    missing = {"model", "optimizer", "update", "frames", "config"} - set(state)
-    if missing:
-        raise RuntimeError(f"checkpoint {path} lacks {sorted(missing)}")
-    return state
+    return read_checkpoint(path, {"model", "optimizer", "update", "frames", "config"})
 
 
 # ---------------------------------------------------------------- one run

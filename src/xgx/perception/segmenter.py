@@ -23,6 +23,7 @@ import torch.nn.functional as F
 from xgx.perception.interface import Segmenter as Segmenter  # re-exported
 from xgx.perception.labels import OTHER, to_category
 from xgx.perception.model import ModelConfig, RedNetLite
+from xgx.utils.checkpoint import read_checkpoint
 
 
 class GroundTruthSegmenter:
@@ -134,10 +135,8 @@ class LearnedSegmenter:
 
 
 def load_checkpoint(path: str | Path) -> dict[str, Any]:
-    ckpt: dict[str, Any] = torch.load(Path(path), map_location="cpu", weights_only=False)
-    if "model" not in ckpt or "config" not in ckpt:
-        raise ValueError(f"{path}: not a segmenter checkpoint (no 'model' / 'config')")
-    return ckpt
+    """A segmenter checkpoint; `CheckpointError` (one line) if unreadable or not one."""
+    return read_checkpoint(Path(path), {"model", "config"})
 
 
 def model_config(config: dict[str, Any]) -> ModelConfig:

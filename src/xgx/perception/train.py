@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import json
 import math
-import shutil
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -39,6 +38,7 @@ from xgx.perception.labels import NUM_CLASSES, to_class
 from xgx.perception.model import ModelConfig, RedNetLite, num_parameters
 from xgx.perception.scores import confusion_matrix, scores
 from xgx.perception.segmenter import LearnedSegmenter, load_checkpoint
+from xgx.utils.checkpoint import write_checkpoint
 
 CHECKPOINT_VERSION = 1
 
@@ -205,13 +205,7 @@ def save_checkpoint(
         "train_seconds": train_seconds,
         "rng": {"torch": torch.get_rng_state(), "numpy": rng.bit_generator.state},
     }
-    (run_dir / "ckpt").mkdir(parents=True, exist_ok=True)
-    path = run_dir / "ckpt" / f"ckpt_{step}.pt"
-    torch.save(state, path)
-    tmp = run_dir / "latest.pt.tmp"
-    shutil.copyfile(path, tmp)
-    tmp.replace(run_dir / "latest.pt")
-    return path
+    return write_checkpoint(run_dir, state, step)
 
 
 # ----------------------------------------------------------------------------------------------
