@@ -29,6 +29,7 @@ AGENTS: dict[str, str] = {
     "exploit_lastmile_learned": "xgx.perception.lastmile:exploit_lastmile_learned",
     "exploit_lastmile": "xgx.agents.composite:exploit_lastmile",
     "frontier": "xgx.agents.frontier:frontier_expert",
+    "policy": "xgx.agents.policy_agent:policy_agent",
 }
 
 

@@ -8,9 +8,11 @@ goal category, GPS and compass (as cos/sin); the previous action is embedded by
 `RecurrentActorCritic`. Presets:
 
 - `paper`: ResNet-50 at half width, 256x256 RGB, GRU 2 x 2048 (the paper's size; for GPUs).
-- `cpu`: ResNet-9 at base width 16, 128x128 RGB-D, GRU 1 x 256, small enough to train on 2 CPU
-  cores; depth is added because at this resolution and budget it is the cheapest cue for free
-  space (the paper's agent sees RGB only).
+- `cpu`: ResNet-9 at base width 16, 64x64 RGB-D (the 128x128 camera area-averaged 2x), GRU
+  1 x 256, small enough to train on 2 CPU cores: a training step costs ~5x less than at
+  128x128 (970 vs 197 frames/s on one core) and 300k demonstration frames fit in 6 GB. Depth is
+  added because at this resolution it is the cheapest cue for free space (the paper's agent sees
+  RGB only); the exploit module and the segmenter keep the camera's full resolution.
 """
 
 from __future__ import annotations
@@ -37,7 +39,7 @@ class PolicyConfig:
     """ResNet variant: resnet9, resnet18, resnet50"""
     base_planes: int = 16
     """width of the first ResNet stage"""
-    image_hw: tuple[int, int] = (128, 128)
+    image_hw: tuple[int, int] = (64, 64)
     """resolution the encoder sees (inputs are resized)"""
     use_depth: bool = True
     """add metric depth as a fourth input channel"""

@@ -1,0 +1,114 @@
+"""A trained exploration policy as an agent (`xgx eval --agent policy`), alone or with the
+exploit module (`--agent-option exploit=true`: XGX's decomposition at inference).
+
+`PolicyExplorer` steps the recurrent policy on one environment: it keeps the GRU state and the
+previous action, samples from the policy (or takes the argmax), and is told the action that was
+actually executed through `observe(action)`, so that inside the composite agent its GRU runs every
+step with the executed action as the previous action (DESIGN section 6), exploit steps included.
+Checkpoints are any file with `policy_config` and `model` (IL and RL checkpoints both are).
+"""
+
+from __future__ import annotations
+
+from dataclasses import fields
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from xgx.agents.composite import CompositeAgent, camera_of, tilt_of
+from xgx.exploit.module import ExploitConfig
+from xgx.exploit.switch import SwitchConfig
+from xgx.policy.actor_critic import RecurrentActorCritic
+from xgx.policy.objectnav_net import PolicyConfig, build_objectnav_policy
+from xgx.utils.checkpoint import read_checkpoint
+
+OBS_KEYS = ("rgb", "depth", "objectgoal", "gps", "compass")
+
+
+def obs_to_batch(obs: dict[str, Any]) -> dict[str, torch.Tensor]:
+    """One environment's observation -> a batch of one (the policy's input keys only)."""
+    return {k: torch.as_tensor(np.asarray(obs[k])).unsqueeze(0) for k in OBS_KEYS if k in obs}
+
+
+def policy_config_from_dict(d: dict[str, Any]) -> PolicyConfig:
+    known = {f.name for f in fields(PolicyConfig)}
+    values = {k: v for k, v in d.items() if k in known}
+    if "image_hw" in values:
+        values["image_hw"] = tuple(values["image_hw"])
+    return PolicyConfig(**values)
+
+
+def load_policy(path: str | Path) -> tuple[RecurrentActorCritic, PolicyConfig]:
+    """The policy of a checkpoint (IL or RL), in eval mode."""
+    state = read_checkpoint(Path(path), required={"model", "policy_config"})
+    cfg = policy_config_from_dict(state["policy_config"])
+    policy = build_objectnav_policy(cfg)
+    try:
+        policy.load_state_dict(state["model"])
+    except RuntimeError as exc:
+        first = str(exc).splitlines()[0]
+        raise RuntimeError(f"checkpoint {path} does not fit its policy config: {first}") from exc
+    policy.eval()
+    return policy, cfg
+
+
+class PolicyExplorer:
+    """Steps a recurrent policy on one environment (see the module docstring)."""
+
+    def __init__(
+        self, policy: RecurrentActorCritic, deterministic: bool = False, seed: int = 0
+    ) -> None:
+        self.policy = policy
+        self.deterministic = deterministic
+        self.generator = torch.Generator().manual_seed(seed)
+        self.reset()
+
+    def reset(self) -> None:
+        self.hidden = self.policy.initial_hidden(1)
+        self.prev_action = torch.zeros(1, dtype=torch.long)
+        self.start = torch.ones(1, dtype=torch.bool)
+        self.last_probs: np.ndarray | None = None
+
+    @torch.no_grad()
+    def act(self, obs: dict[str, Any]) -> int:
+        logits, _, self.hidden = self.policy.forward_step(
+            obs_to_batch(obs), self.hidden, self.start, self.prev_action
+        )
+        probs = torch.softmax(logits[0], -1)
+        self.last_probs = probs.numpy()
+        if self.deterministic:
+            action = int(probs.argmax())
+        else:
+            action = int(torch.multinomial(probs, 1, generator=self.generator))
+        self.observe(action)
+        return action
+
+    def observe(self, action: int) -> None:
+        """The action executed this step (the exploit module's on its steps)."""
+        self.prev_action = torch.tensor([int(action)])
+        self.start = torch.zeros(1, dtype=torch.bool)
+
+
+def policy_agent(
+    env: Any,
+    checkpoint: str | None = None,
+    exploit: bool = False,
+    deterministic: bool = False,
+    seed: int = 0,
+    delta_m: float = 2.5,
+    policy: RecurrentActorCritic | None = None,
+) -> PolicyExplorer | CompositeAgent:
+    """`--agent policy`: options `checkpoint` (path), `exploit` (decomposition at inference),
+    `deterministic` (argmax), `seed` (sampling), `delta_m` (the switch distance)."""
+    if policy is None:
+        if checkpoint is None:
+            raise ValueError("--agent policy needs --agent-option checkpoint=PATH")
+        policy, _ = load_policy(checkpoint)
+    explorer = PolicyExplorer(policy, deterministic=deterministic, seed=seed)
+    if not exploit:
+        return explorer
+    return CompositeAgent(
+        explorer, camera_of(env), SwitchConfig(delta_m=delta_m), ExploitConfig(), tilt=tilt_of(env)
+    )

@@ -1,0 +1,437 @@
+"""`xgx demos`: record expert demonstrations on ObjectNav episodes, and load them for imitation.
+
+A demonstration folder holds `meta.json` (expert, dataset and its sha256, camera, chunk size) and
+`chunk_{c:05d}.npz` files; chunk c holds the episodes [c*K, (c+1)*K) of the dataset (K =
+`episodes_per_chunk`), written atomically, so an interrupted recording resumes by skipping the
+chunks that exist, and `--jobs N` records chunks in N processes. Each chunk (numpy, compressed):
+
+| array | dtype, shape | meaning |
+|---|---|---|
+| `rgb` | uint8 (S, H, W, 3) | the observation before each action (S steps in the chunk) |
+| `depth_mm` | uint16 (S, H, W) | metric depth in millimetres, 0 where invalid |
+| `gps` | float32 (S, 2) | metres (Habitat convention) |
+| `compass` | float32 (S,) | radians |
+| `action` | uint8 (S,) | the expert's action (Habitat ids) |
+| `episode_index`, `episode_len`, `objectgoal` | int32 (E,) | per episode, in order |
+| `success`, `spl` | float32 (E,) | the expert's result |
+
+`load_demos` concatenates episodes (by default the successful ones only), optionally resizing the
+images to the policy's resolution (area averaging, as the policy's encoder does) so that large
+demonstration sets fit in memory.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import multiprocessing as mp
+import os
+import sys
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import tyro
+
+from xgx.envs.objectnav import dataset as ds
+
+META_VERSION = 1
+
+
+@dataclass
+class DemosConfig:
+    """Record expert demonstrations (resumable, chunked, optionally in several processes)."""
+
+    expert: str = "frontier"
+    """frontier or shortest_path (any registered agent works)"""
+    split: str = "train"
+    """dataset split (its default cached file is generated on first use)"""
+    dataset: str | None = None
+    """episode file (json.gz); overrides --split"""
+    episodes: int | None = None
+    """record the first N episodes of the file (default: all)"""
+    camera: str = "128"
+    """camera preset of the recorded frames"""
+    out_dir: str = "runs/demos/frontier_train"
+    """output folder; an existing one is resumed (its meta must match)"""
+    episodes_per_chunk: int = 16
+    """episodes per chunk file (the unit of resumption)"""
+    jobs: int = 1
+    """worker processes"""
+    seed: int = 0
+    """environment seed"""
+    progress: bool = True
+    """progress bar on stderr"""
+
+
+@dataclass
+class Demos:
+    """Demonstrations in memory, steps of all episodes concatenated."""
+
+    rgb: np.ndarray
+    """uint8 (S, h, w, 3)"""
+    depth: np.ndarray
+    """float16 (S, h, w, 1) metres"""
+    gps: np.ndarray
+    """float32 (S, 2)"""
+    compass: np.ndarray
+    """float32 (S, 1)"""
+    objectgoal: np.ndarray
+    """int64 (S, 1)"""
+    action: np.ndarray
+    """int64 (S,)"""
+    episode_start: np.ndarray
+    """int64 (E,) index of each episode's first step"""
+    episode_len: np.ndarray
+    """int64 (E,)"""
+    episode_index: np.ndarray
+    """int64 (E,) index in the dataset file"""
+
+    @property
+    def num_steps(self) -> int:
+        return int(self.action.shape[0])
+
+    @property
+    def num_episodes(self) -> int:
+        return int(self.episode_len.shape[0])
+
+    def subset(self, episodes: np.ndarray) -> Demos:
+        """The demonstrations of the given episode positions (0..E-1), in that order."""
+        pieces = [
+            np.arange(self.episode_start[e], self.episode_start[e] + self.episode_len[e])
+            for e in episodes
+        ]
+        steps = np.concatenate(pieces) if pieces else np.zeros(0, dtype=np.int64)
+        lens = self.episode_len[episodes]
+        starts = (np.cumsum(lens) - lens).astype(np.int64)
+        return Demos(
+            self.rgb[steps],
+            self.depth[steps],
+            self.gps[steps],
+            self.compass[steps],
+            self.objectgoal[steps],
+            self.action[steps],
+            starts,
+            lens,
+            self.episode_index[episodes],
+        )
+
+
+def _sha256(path: str) -> str:
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def chunk_path(out_dir: Path, chunk: int) -> Path:
+    return out_dir / f"chunk_{chunk:05d}.npz"
+
+
+def meta_of(cfg: DemosConfig, dataset_path: str, n: int) -> dict[str, Any]:
+    return {
+        "meta_version": META_VERSION,
+        "expert": cfg.expert,
+        "dataset": dataset_path,
+        "dataset_sha256": _sha256(dataset_path),
+        "episodes": n,
+        "camera": cfg.camera,
+        "episodes_per_chunk": cfg.episodes_per_chunk,
+        "seed": cfg.seed,
+    }
+
+
+# immutable facts of a recording: a resumed run must agree on them
+MATCH_KEYS = (
+    "meta_version",
+    "expert",
+    "dataset_sha256",
+    "episodes",
+    "camera",
+    "episodes_per_chunk",
+)
+
+
+def check_meta(found: dict[str, Any], wanted: dict[str, Any], path: Path) -> None:
+    for key in MATCH_KEYS:
+        if found.get(key) != wanted.get(key):
+            raise SystemExit(
+                f"{path}: recorded with {key}={found.get(key)!r}, this run asks for "
+                f"{wanted.get(key)!r}; use another --out-dir"
+            )
+
+
+# ---------------------------------------------------------------------------------- recording
+
+_WORKER: dict[str, Any] = {}
+
+
+def _worker_env(cfg: DemosConfig, dataset_path: str) -> tuple[Any, Any]:
+    if "env" not in _WORKER:
+        from xgx.agents.registry import make_agent
+        from xgx.envs.objectnav.env import ObjectNavEnv
+
+        env = ObjectNavEnv(dataset_path=dataset_path, camera=cfg.camera, compute_coverage=False)
+        env.reset(seed=cfg.seed)
+        _WORKER["env"] = env
+        _WORKER["agent"] = make_agent(cfg.expert, env)
+    return _WORKER["env"], _WORKER["agent"]
+
+
+def record_episode(env: Any, agent: Any, index: int) -> dict[str, Any]:
+    """Run the expert on episode `index`; the observations before each action and the actions."""
+    obs, _ = env.reset(options={"episode_index": index})
+    agent.reset()
+    rgb, depth, gps, compass, actions = [], [], [], [], []
+    while True:
+        action = int(agent.act(obs))
+        rgb.append(obs["rgb"])
+        depth.append(np.round(np.asarray(obs["depth"])[..., 0] * 1000.0).astype(np.uint16))
+        gps.append(obs["gps"])
+        compass.append(float(np.asarray(obs["compass"]).reshape(-1)[0]))
+        actions.append(action)
+        obs, _, terminated, truncated, info = env.step(action)
+        if terminated or truncated:
+            break
+    metrics = info["metrics"]
+    return {
+        "rgb": np.stack(rgb),
+        "depth_mm": np.stack(depth),
+        "gps": np.asarray(gps, dtype=np.float32),
+        "compass": np.asarray(compass, dtype=np.float32),
+        "action": np.asarray(actions, dtype=np.uint8),
+        "objectgoal": int(np.asarray(obs["objectgoal"]).reshape(-1)[0]),
+        "success": float(metrics["success"]),
+        "spl": float(metrics["spl"]),
+    }
+
+
+def write_chunk(path: Path, episodes: list[tuple[int, dict[str, Any]]]) -> None:
+    """Write episodes [(dataset index, record)] as one compressed chunk, atomically."""
+    arrays: dict[str, np.ndarray] = {
+        key: np.concatenate([r[key] for _, r in episodes])
+        for key in ("rgb", "depth_mm", "gps", "compass", "action")
+    }
+    arrays["episode_index"] = np.asarray([i for i, _ in episodes], dtype=np.int32)
+    arrays["episode_len"] = np.asarray([len(r["action"]) for _, r in episodes], dtype=np.int32)
+    arrays["objectgoal"] = np.asarray([r["objectgoal"] for _, r in episodes], dtype=np.int32)
+    arrays["success"] = np.asarray([r["success"] for _, r in episodes], dtype=np.float32)
+    arrays["spl"] = np.asarray([r["spl"] for _, r in episodes], dtype=np.float32)
+    tmp = path.with_name(path.stem + ".tmp.npz")
+    np.savez_compressed(tmp, **arrays)  # type: ignore[arg-type]
+    tmp.replace(path)
+
+
+def _record_chunk(args: tuple[DemosConfig, str, int, int, str]) -> dict[str, Any]:
+    cfg, dataset_path, chunk, n, out_dir = args
+    env, agent = _worker_env(cfg, dataset_path)
+    k = cfg.episodes_per_chunk
+    indices = range(chunk * k, min((chunk + 1) * k, n))
+    t0 = time.perf_counter()
+    episodes = []
+    for i in indices:
+        try:
+            episodes.append((i, record_episode(env, agent, i)))
+        except Exception as exc:  # name the episode; the chunk is not written, resume retries it
+            raise RuntimeError(f"{cfg.expert} on episode {i} of {dataset_path}: {exc!r}") from exc
+    write_chunk(chunk_path(Path(out_dir), chunk), episodes)
+    return {
+        "chunk": chunk,
+        "episodes": len(episodes),
+        "steps": sum(len(r["action"]) for _, r in episodes),
+        "successes": sum(r["success"] for _, r in episodes),
+        "seconds": time.perf_counter() - t0,
+    }
+
+
+def _init_worker() -> None:
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    os.environ["LP_NUM_THREADS"] = "1"
+
+
+def record(cfg: DemosConfig) -> dict[str, Any]:
+    """Record (or resume) a demonstration folder; returns its summary (also `summary.json`)."""
+    from xgx.agents.registry import factory
+
+    factory(cfg.expert)  # fails early, naming the registered agents, for an unknown name
+    dataset_path = cfg.dataset or str(ds.default_split(cfg.split))
+    n_all = len(ds.load(dataset_path))
+    n = n_all if cfg.episodes is None else min(cfg.episodes, n_all)
+    out = Path(cfg.out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    meta = meta_of(cfg, dataset_path, n)
+    meta_file = out / "meta.json"
+    if meta_file.exists():
+        check_meta(json.loads(meta_file.read_text()), meta, meta_file)
+    else:
+        meta_file.write_text(json.dumps(meta, indent=2) + "\n")
+    k = cfg.episodes_per_chunk
+    chunks = [c for c in range((n + k - 1) // k) if not chunk_path(out, c).exists()]
+    todo = [(cfg, dataset_path, c, n, str(out)) for c in chunks]
+    done_before = n - sum(min((c + 1) * k, n) - c * k for c in chunks)
+    t0 = time.perf_counter()
+    results: list[dict[str, Any]] = []
+    with _progress(cfg.progress, n, done_before, f"demos {cfg.expert}") as advance:
+        if cfg.jobs <= 1:
+            _init_worker()
+            for args in todo:
+                results.append(_record_chunk(args))
+                advance(results[-1]["episodes"])
+        else:
+            with mp.get_context("spawn").Pool(cfg.jobs, initializer=_init_worker) as pool:
+                for result in pool.imap_unordered(_record_chunk, todo):
+                    results.append(result)
+                    advance(result["episodes"])
+    seconds = time.perf_counter() - t0
+    summary = summarize(out)
+    steps_now = sum(r["steps"] for r in results)
+    summary.update(
+        {
+            "expert": cfg.expert,
+            "camera": cfg.camera,
+            "dataset": dataset_path,
+            "this_run_seconds": seconds,
+            "this_run_steps_per_s": steps_now / max(seconds, 1e-9),
+            "jobs": cfg.jobs,
+        }
+    )
+    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    return summary
+
+
+class _progress:
+    """Context manager yielding `advance(n)`: a rich bar on stderr, or nothing."""
+
+    def __init__(self, enabled: bool, total: int, done: int, label: str) -> None:
+        self.enabled, self.total, self.done, self.label = enabled, total, done, label
+        self._bar: Any = None
+
+    def __enter__(self) -> Any:
+        if not self.enabled:
+            return lambda n: None
+        from rich.console import Console
+        from rich.progress import (
+            BarColumn,
+            MofNCompleteColumn,
+            Progress,
+            TimeElapsedColumn,
+            TimeRemainingColumn,
+        )
+
+        self._bar = Progress(
+            "[progress.description]{task.description}",
+            BarColumn(),
+            MofNCompleteColumn(),
+            TimeElapsedColumn(),
+            TimeRemainingColumn(),
+            console=Console(stderr=True),
+        )
+        self._bar.__enter__()
+        task = self._bar.add_task(self.label, total=self.total, completed=self.done)
+        return lambda n: self._bar.advance(task, n)
+
+    def __exit__(self, *exc: object) -> None:
+        if self._bar is not None:
+            self._bar.__exit__(*exc)
+
+
+def summarize(out: Path) -> dict[str, Any]:
+    """Counts over the chunks on disk: episodes, steps, expert success and SPL."""
+    episodes = steps = 0
+    success: list[float] = []
+    spl: list[float] = []
+    for path in sorted(out.glob("chunk_*[0-9].npz")):
+        with np.load(path) as z:
+            episodes += len(z["episode_len"])
+            steps += int(z["episode_len"].sum())
+            success += z["success"].tolist()
+            spl += z["spl"].tolist()
+    return {
+        "episodes": episodes,
+        "steps": steps,
+        "expert_success": float(np.mean(success)) if success else float("nan"),
+        "expert_spl": float(np.mean(spl)) if spl else float("nan"),
+        "successful_episodes": int(sum(success)),
+    }
+
+
+# ------------------------------------------------------------------------------------ loading
+
+
+def area_resize(images: np.ndarray, hw: tuple[int, int]) -> np.ndarray:
+    """(S, H, W, C) -> (S, h, w, C) float32 by averaging blocks; H, W multiples of h, w."""
+    s, h0, w0, c = images.shape
+    h, w = hw
+    if (h0, w0) == (h, w):
+        return images.astype(np.float32)
+    if h0 % h or w0 % w:
+        raise ValueError(f"cannot area-resize {h0}x{w0} to {h}x{w}: not an integer factor")
+    fh, fw = h0 // h, w0 // w
+    return images.reshape(s, h, fh, w, fw, c).astype(np.float32).mean(axis=(2, 4))
+
+
+def load_demos(
+    path: str | os.PathLike[str],
+    image_hw: tuple[int, int] | None = None,
+    success_only: bool = True,
+    max_episodes: int | None = None,
+) -> Demos:
+    """Episodes of a demonstration folder (chunk order), images resized to `image_hw`."""
+    out = Path(path)
+    files = sorted(out.glob("chunk_*[0-9].npz"))
+    if not files:
+        raise FileNotFoundError(f"no demonstration chunks in {out}")
+    parts: dict[str, list[np.ndarray]] = {
+        k: [] for k in ("rgb", "depth", "gps", "compass", "goal", "action", "len", "index")
+    }
+    kept = 0
+    for file in files:
+        with np.load(file) as z:
+            lens = z["episode_len"].astype(np.int64)
+            starts = np.concatenate([[0], np.cumsum(lens)[:-1]])
+            keep = z["success"] > 0.5 if success_only else np.ones(len(lens), dtype=bool)
+            if max_episodes is not None:
+                room = max_episodes - kept
+                keep &= np.cumsum(keep) <= room
+            if not keep.any():
+                continue
+            steps = np.concatenate(
+                [np.arange(s, s + n) for s, n, k in zip(starts, lens, keep, strict=True) if k]
+            )
+            rgb, depth = z["rgb"][steps], z["depth_mm"][steps]
+            if image_hw is not None:
+                rgb = np.round(area_resize(rgb, image_hw)).astype(np.uint8)
+                depth_m = area_resize(depth[..., None].astype(np.float32) / 1000.0, image_hw)
+            else:
+                depth_m = depth[..., None].astype(np.float32) / 1000.0
+            parts["rgb"].append(rgb)
+            parts["depth"].append(depth_m.astype(np.float16))
+            parts["gps"].append(z["gps"][steps])
+            parts["compass"].append(z["compass"][steps])
+            parts["goal"].append(np.repeat(z["objectgoal"][keep], lens[keep]))
+            parts["action"].append(z["action"][steps])
+            parts["len"].append(lens[keep])
+            parts["index"].append(z["episode_index"][keep].astype(np.int64))
+            kept += int(keep.sum())
+        if max_episodes is not None and kept >= max_episodes:
+            break
+    if not parts["len"]:
+        raise ValueError(f"{out}: no episodes left (success_only={success_only})")
+    lens = np.concatenate(parts["len"])
+    return Demos(
+        rgb=np.concatenate(parts["rgb"]),
+        depth=np.concatenate(parts["depth"]),
+        gps=np.concatenate(parts["gps"]).astype(np.float32),
+        compass=np.concatenate(parts["compass"]).astype(np.float32)[:, None],
+        objectgoal=np.concatenate(parts["goal"]).astype(np.int64)[:, None],
+        action=np.concatenate(parts["action"]).astype(np.int64),
+        episode_start=(np.cumsum(lens) - lens).astype(np.int64),
+        episode_len=lens,
+        episode_index=np.concatenate(parts["index"]),
+    )
+
+
+def main(argv: list[str]) -> int:
+    cfg = tyro.cli(DemosConfig, args=argv)
+    summary = record(cfg)
+    sys.stdout.write(json.dumps({**summary, "config": asdict(cfg)}) + "\n")
+    return 0

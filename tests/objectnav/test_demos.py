@@ -1,0 +1,77 @@
+"""Demonstrations: what is recorded is what is loaded; chunks resume; a mismatched folder fails."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from xgx.demos import DemosConfig, chunk_path, load_demos, record
+from xgx.envs.objectnav.env import ObjectNavEnv
+
+
+def config(small_dataset: str, out: Path, **kw: object) -> DemosConfig:
+    base = dict(
+        expert="shortest_path",
+        dataset=small_dataset,
+        episodes=3,
+        camera="32x32",
+        out_dir=str(out),
+        episodes_per_chunk=2,
+        progress=False,
+    )
+    base.update(kw)
+    return DemosConfig(**base)  # type: ignore[arg-type]
+
+
+def test_demonstrations_round_trip_through_disk(small_dataset: str, tmp_path: Path) -> None:
+    out = tmp_path / "demos"
+    summary = record(config(small_dataset, out))
+    assert summary["episodes"] == 3 and summary["expert_success"] == 1.0
+    assert chunk_path(out, 0).exists() and chunk_path(out, 1).exists()
+
+    demos = load_demos(out, success_only=False)
+    assert demos.num_episodes == 3 and list(demos.episode_index) == [0, 1, 2]
+    # replaying the recorded actions reproduces the recorded observations exactly
+    env = ObjectNavEnv(dataset_path=small_dataset, camera="32x32")
+    env.reset(seed=0)
+    for e in range(3):
+        obs, _ = env.reset(options={"episode_index": int(demos.episode_index[e])})
+        s0, n = int(demos.episode_start[e]), int(demos.episode_len[e])
+        assert demos.action[s0 + n - 1] == 0  # the expert ends with STOP
+        for t in range(s0, s0 + n):
+            np.testing.assert_array_equal(demos.rgb[t], obs["rgb"])
+            # millimetres on disk, float16 in memory (relative error <= 0.05%)
+            np.testing.assert_allclose(demos.depth[t], obs["depth"], rtol=1e-3, atol=1e-3)
+            np.testing.assert_allclose(demos.gps[t], obs["gps"], atol=1e-6)
+            np.testing.assert_allclose(demos.compass[t], obs["compass"], atol=1e-6)
+            assert demos.objectgoal[t, 0] == obs["objectgoal"][0]
+            obs, *_ = env.step(int(demos.action[t]))
+    env.close()
+
+    # resized on load: area averages of 2x2 blocks
+    small = load_demos(out, image_hw=(16, 16), success_only=False)
+    block = demos.rgb[5, :2, :2].astype(np.float32).mean(axis=(0, 1))
+    np.testing.assert_allclose(small.rgb[5, 0, 0], np.round(block), atol=0.5)
+    assert small.depth.shape == (demos.num_steps, 16, 16, 1)
+
+
+def test_recording_resumes_missing_chunks_only(small_dataset: str, tmp_path: Path) -> None:
+    out = tmp_path / "demos"
+    record(config(small_dataset, out))
+    kept = chunk_path(out, 0).stat().st_mtime_ns
+    chunk_path(out, 1).unlink()  # as if killed before the second chunk was written
+    summary = record(config(small_dataset, out))
+    assert chunk_path(out, 0).stat().st_mtime_ns == kept
+    assert chunk_path(out, 1).exists() and summary["episodes"] == 3
+
+
+def test_a_folder_recorded_differently_is_refused(small_dataset: str, tmp_path: Path) -> None:
+    out = tmp_path / "demos"
+    record(config(small_dataset, out, episodes=2))
+    with pytest.raises(SystemExit, match="camera"):
+        record(config(small_dataset, out, episodes=2, camera="48x48"))
+    meta = json.loads((out / "meta.json").read_text())
+    assert meta["expert"] == "shortest_path"

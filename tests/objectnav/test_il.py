@@ -1,0 +1,110 @@
+"""`xgx il` end to end on tiny recorded demonstrations: it overfits, resumes exactly, refuses a
+bad checkpoint, and its checkpoint drives an agent (alone and with the exploit module)."""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+import pytest
+import torch
+
+from xgx.demos import DemosConfig, record
+from xgx.envs.objectnav.env import ObjectNavEnv
+from xgx.eval.objectnav import run_episode
+from xgx.train_il import ILConfig, main, train
+
+
+@pytest.fixture(scope="module")
+def demos_dir(small_dataset: str, tmp_path_factory: pytest.TempPathFactory) -> str:
+    out = tmp_path_factory.mktemp("demos") / "sp"
+    record(
+        DemosConfig(
+            expert="shortest_path",
+            dataset=small_dataset,
+            episodes=5,
+            camera="32x32",
+            out_dir=str(out),
+            episodes_per_chunk=5,
+            progress=False,
+        )
+    )
+    return str(out)
+
+
+def tiny(demos: str, run_dir: Path, **kw: object) -> ILConfig:
+    base = dict(
+        demos=demos,
+        run_dir=str(run_dir),
+        image_hw=(32, 32),
+        hidden_size=128,
+        num_streams=5,
+        chunk_len=16,
+        val_fraction=0.0,
+        val_every=10,
+        ckpt_every=10,
+        threads=1,
+        progress=False,
+        lr=1e-3,
+    )
+    base.update(kw)
+    return ILConfig(**base)  # type: ignore[arg-type]
+
+
+@pytest.mark.timeout(240)
+def test_bc_overfits_five_demonstrations(demos_dir: str, tmp_path: Path) -> None:
+    summary = train(tiny(demos_dir, tmp_path / "run", epochs=100.0, val_every=20))
+    assert summary["train_episodes"] == 5
+    assert summary["final"]["accuracy"] >= 0.95, summary["final"]
+    assert (tmp_path / "run" / "curve.png").exists() and (tmp_path / "run" / "latest.pt").exists()
+
+
+def test_resume_continues_the_same_run(demos_dir: str, tmp_path: Path) -> None:
+    straight = train(tiny(demos_dir, tmp_path / "a", epochs=4.0))
+    run_b = tmp_path / "b"
+    train(tiny(demos_dir, run_b, epochs=4.0))
+    # as if killed after the first checkpoint: only ckpt_10 survives
+    total = straight["updates"]
+    assert total > 10
+    shutil.copyfile(run_b / "ckpt" / "ckpt_10.pt", run_b / "latest.pt")
+    resumed = train(tiny(demos_dir, run_b, epochs=4.0, resume=True))
+    assert resumed["updates"] == total and resumed["frames"] == straight["frames"]
+    a = torch.load(tmp_path / "a" / "latest.pt", weights_only=False)["model"]
+    b = torch.load(run_b / "latest.pt", weights_only=False)["model"]
+    for key in a:
+        torch.testing.assert_close(a[key], b[key], rtol=0, atol=1e-6)
+    assert [r["loss"] for r in straight_curve(tmp_path / "a")] == pytest.approx(
+        [r["loss"] for r in straight_curve(run_b)], rel=1e-5
+    )
+
+
+def straight_curve(run_dir: Path) -> list[dict[str, float]]:
+    curve: list[dict[str, float]] = torch.load(run_dir / "latest.pt", weights_only=False)["curve"]
+    return curve
+
+
+def test_a_corrupt_checkpoint_is_one_line_error(
+    demos_dir: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "latest.pt").write_bytes(b"not a checkpoint")
+    args = ["--demos", demos_dir, "--run-dir", str(run), "--resume", "--no-progress"]
+    assert main(args) == 1
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "unreadable" in err and "latest.pt" in err
+
+
+def test_the_checkpoint_drives_an_agent(small_dataset: str, demos_dir: str, tmp_path: Path) -> None:
+    from xgx.agents.registry import make_agent
+
+    train(tiny(demos_dir, tmp_path / "run", epochs=1.0))
+    env = ObjectNavEnv(dataset_path=small_dataset, camera="32x32", max_steps=40)
+    env.reset(seed=0)
+    ckpt = str(tmp_path / "run" / "latest.pt")
+    for exploit in (False, True):
+        agent = make_agent("policy", env, checkpoint=ckpt, exploit=exploit, seed=3)
+        record = run_episode(env, agent, 0)
+        assert 1 <= record["num_steps"] <= 40
+        if exploit:
+            assert "exploit_steps" in record
