@@ -118,30 +118,52 @@ class CompositeAgent:
 
     def act(self, obs: dict[str, Any]) -> int:
         explore_action = int(self.explorer.act(obs))
+        planned = self.propose(obs)
+        action = explore_action if planned is None else planned
+        self.executed(action)
+        return action
+
+    def propose(self, obs: dict[str, Any]) -> int | None:
+        """Switch + exploit module on this observation: the exploit module's action, or None
+        (explore phase, or exploit phase with no plan: a fallback). Sets `teacher` and logs the
+        phase. With `executed`, this is how a trainer that samples the explorer's action itself
+        (XGX rollouts) drives the agent."""
         mask = self.goal_mask(obs)
         was_exploiting = self.switch.exploiting
         exploiting = self.switch.update(mask, obs["depth"])
-        action, phase = explore_action, "explore"
+        planned: int | None = None
+        phase = "explore"
         if exploiting:
             if not was_exploiting:
                 self.exploit.reset()  # a new exploit phase starts a new local map
             planned = self.exploit.act(obs, mask, self.tilt.tilt_rad)
             if self.exploit.last is not None:
                 self._episode_reasons[self.exploit.last.reason] += 1
-            if planned is None:
-                phase = "fallback"
-            else:
-                action, phase = int(planned), "exploit"
+            phase = "fallback" if planned is None else "exploit"
         self.teacher = phase == "exploit"
         self.stats[phase] += 1
         self.log.phases.append(phase)
         self.log.goal_distance_m.append(self.switch.last.distance_m)
-        self._last_action = action
-        self.tilt.observe(action)
+        return None if planned is None else int(planned)
+
+    def executed(self, action: int) -> None:
+        """The action executed this step: tracks the tilt and tells the explorer."""
+        self._last_action = int(action)
+        self.tilt.observe(int(action))
         observe = getattr(self.explorer, "observe", None)
         if observe is not None:
-            observe(action)
-        return action
+            observe(int(action))
+
+
+class NullExplorer:
+    """The explorer of a composite agent driven through `propose` / `executed` (the policy acts
+    outside, e.g. in the trainer's process)."""
+
+    def reset(self) -> None:
+        pass
+
+    def act(self, obs: dict[str, np.ndarray]) -> int:
+        raise RuntimeError("NullExplorer.act: drive this agent with propose() and executed()")
 
 
 class ScanExplorer:
