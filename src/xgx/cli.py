@@ -24,6 +24,7 @@ COMMANDS: dict[tuple[str, ...], tuple[str, str, str]] = {
     ("bench", "env"): ("xgx.envs.objectnav.bench", "main", "ObjectNav env and renderer throughput"),
     ("segmenter", "train"): ("xgx.perception.train", "main", "train the RGB-D segmenter"),
     ("segmenter", "eval"): ("xgx.perception.evaluate", "main", "segmenter IoU + last-mile effect"),
+    ("train",): ("xgx.train", "main", "RL fine-tuning on ObjectNav: PPO or XGX, torchrun-ready"),
     ("il",): ("xgx.train_il", "main", "behaviour cloning of the explorer from demonstrations"),
     ("demos",): ("xgx.demos", "main", "record expert demonstrations (chunked, resumable)"),
     ("bench", "exploit"): (

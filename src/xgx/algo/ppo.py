@@ -24,7 +24,7 @@ steps (`teacher_approx_kl`, where it measures how much the teacher actions' prob
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Literal
+from typing import Literal, Protocol
 
 import torch
 from torch import nn
@@ -122,14 +122,28 @@ def _masked_mean(x: torch.Tensor, mask: torch.Tensor) -> float:
     return float(x[mask].mean()) if bool(mask.any()) else float("nan")
 
 
+class GradientSync(Protocol):
+    """What `ppo_update` needs from a multi-process group (see `xgx.algo.distributed`)."""
+
+    def mean_std(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]: ...
+
+    def average_gradients(self, module: nn.Module) -> None: ...
+
+
 def ppo_update(
     policy: RecurrentActorCritic,
     optimizer: torch.optim.Optimizer,
     storage: RolloutStorage,
     cfg: PPOConfig,
     generator: torch.Generator | None = None,
+    sync: GradientSync | None = None,
 ) -> dict[str, float]:
-    """GAE then `cfg.epochs` passes of recurrent minibatches; returns mean stats."""
+    """GAE then `cfg.epochs` passes of recurrent minibatches; returns mean stats.
+
+    With `sync` (multi-process training) advantages are normalised with the statistics of all
+    processes' rollouts and gradients are averaged over processes after each backward pass,
+    so every process applies the same update (DD-PPO); every process must run the same number
+    of minibatches."""
     advantages, returns = compute_gae(
         storage.rewards,
         storage.values,
@@ -140,7 +154,11 @@ def ppo_update(
         cfg.gae_lambda,
     )
     if cfg.normalize_advantages:
-        advantages = (advantages - advantages.mean()) / (advantages.std() + 1e-8)
+        if sync is None:
+            mean, std = advantages.mean(), advantages.std()
+        else:
+            mean, std = sync.mean_std(advantages)
+        advantages = (advantages - mean) / (std + 1e-8)
     old_logprobs = storage.logprobs
     if cfg.teacher_logprob == "sampled":
         old_logprobs = torch.where(storage.teacher, storage.sampled_logprobs, storage.logprobs)
@@ -180,6 +198,8 @@ def ppo_update(
             )
             optimizer.zero_grad(set_to_none=True)
             loss.backward()
+            if sync is not None:
+                sync.average_gradients(policy)
             grad_norms.append(
                 float(nn.utils.clip_grad_norm_(policy.parameters(), cfg.max_grad_norm))
             )

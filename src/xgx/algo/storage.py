@@ -142,6 +142,29 @@ class RolloutStorage:
             self.prev_actions[-1],
         )
 
+    def prefix(self, steps: int) -> RolloutStorage:
+        """The first `steps` steps (views, sharing memory): a rollout cut short by DD-PPO's
+        preemption. Its `after_update` carries observation `steps` over to index 0."""
+        if not 1 <= steps <= self.num_steps:
+            raise ValueError(f"prefix of {steps} steps from a rollout of {self.num_steps}")
+        t = steps
+        return RolloutStorage(
+            obs={k: v[: t + 1] for k, v in self.obs.items()},
+            hidden=self.hidden[: t + 1],
+            episode_start=self.episode_start[: t + 1],
+            prev_actions=self.prev_actions[: t + 1],
+            actions=self.actions[:t],
+            logprobs=self.logprobs[:t],
+            sampled_logprobs=self.sampled_logprobs[:t],
+            values=self.values[: t + 1],
+            rewards=self.rewards[:t],
+            terminated=self.terminated[:t],
+            truncated=self.truncated[:t],
+            final_values=self.final_values[:t],
+            teacher=self.teacher[:t],
+            step=min(self.step, t),
+        )
+
     def env_minibatches(
         self, num_minibatches: int, generator: torch.Generator | None = None
     ) -> Iterator[torch.Tensor]:

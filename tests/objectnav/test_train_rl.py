@@ -1,0 +1,170 @@
+"""`xgx train` (RL fine-tuning): DD-PPO across processes, the schedule, resume after SIGKILL, bad
+checkpoints, preemption. Tiny runs: 32x32 camera, a few updates."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import torch
+
+from xgx.algo.distributed import Distributed
+from xgx.algo.storage import RolloutStorage
+from xgx.train import TrainConfig, actor_lr_at, main
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def tiny_args(dataset: str, run_dir: Path, num_envs: int, frames: int = 48) -> list[str]:
+    return [
+        "--camera", "32x32",
+        "--dataset", dataset,
+        "--num-envs", str(num_envs),
+        "--vector", "sync",
+        "--rollout-steps", "8",
+        "--total-frames", str(frames),
+        "--run-dir", str(run_dir),
+        "--critic-warmup-updates", "1",
+        "--actor-ramp-updates", "1",
+        "--ppo.num-minibatches", "1",
+        "--sync-fraction", "1.0",
+        "--record-digests",
+        "--no-progress",
+    ]  # fmt: skip
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def run_xgx(args: list[str], nproc: int = 1, **kw: object) -> subprocess.CompletedProcess[str]:
+    env = {**os.environ, "MUJOCO_GL": "egl", "OMP_NUM_THREADS": "1"}
+    if nproc == 1:
+        cmd = [sys.executable, "-m", "xgx.cli", "train", *args]
+    else:
+        torchrun = str(Path(sys.executable).with_name("torchrun"))
+        cmd = [torchrun, f"--nproc_per_node={nproc}", f"--master_port={free_port()}",
+               "-m", "xgx.cli", "train", *args]  # fmt: skip
+    return subprocess.run(cmd, env=env, capture_output=True, text=True, cwd=ROOT, **kw)  # type: ignore[call-overload]
+
+
+@pytest.mark.timeout(300)
+def test_two_processes_stay_identical_and_match_one_process(
+    small_dataset: str, tmp_path: Path
+) -> None:
+    """2 processes x 1 env (gloo) vs 1 process x 2 envs on the same episodes and samples."""
+    two = run_xgx(tiny_args(small_dataset, tmp_path / "two", num_envs=1), nproc=2)
+    assert two.returncode == 0, two.stderr[-2000:]
+    one = run_xgx(tiny_args(small_dataset, tmp_path / "one", num_envs=2))
+    assert one.returncode == 0, one.stderr[-2000:]
+    d0 = json.loads((tmp_path / "two" / "digests_rank0.json").read_text())
+    d1 = json.loads((tmp_path / "two" / "digests_rank1.json").read_text())
+    assert len(d0) == 3 and d0 == d1  # bit-identical parameters after every update
+    a = torch.load(tmp_path / "one" / "latest.pt", weights_only=False)
+    b = torch.load(tmp_path / "two" / "latest.pt", weights_only=False)
+    for key, value in a["model"].items():
+        torch.testing.assert_close(b["model"][key], value, rtol=1e-4, atol=1e-6)
+    assert a["progress"]["frames"] == b["progress"]["frames"] == 48
+    assert b["curve"][-1]["episodes"] == a["curve"][-1]["episodes"]
+
+
+@pytest.mark.timeout(300)
+def test_sigkill_then_resume_continues_the_step_count_and_curve(
+    small_dataset: str, tmp_path: Path
+) -> None:
+    run = tmp_path / "run"
+    args = tiny_args(small_dataset, run, num_envs=1, frames=8 * 40)
+    args[args.index("--record-digests")] = "--ckpt-every=2"
+    env = {**os.environ, "MUJOCO_GL": "egl"}
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "xgx.cli", "train", *args], env=env, cwd=ROOT,
+        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+    )  # fmt: skip
+    deadline = time.time() + 120
+    while time.time() < deadline and not (run / "ckpt" / "ckpt_4.pt").exists():
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    killed_at = torch.load(run / "latest.pt", weights_only=False)
+    saved_update = killed_at["progress"]["update"]
+    # killed once ckpt_4 was on disk: latest.pt is it, or (killed between the two writes) the
+    # one before: at most one checkpoint interval (2 updates) lost
+    assert 2 <= saved_update < 40
+    resumed = run_xgx([*args, "--resume"])
+    assert resumed.returncode == 0, resumed.stderr[-2000:]
+    final = torch.load(run / "latest.pt", weights_only=False)
+    assert final["progress"]["update"] == 40 and final["progress"]["frames"] == 8 * 40
+    # the curve up to the checkpoint is kept as it was, then continues update by update
+    assert json.dumps(final["curve"][:saved_update]) == json.dumps(killed_at["curve"])  # NaN-safe
+    assert [r["update"] for r in final["curve"]] == list(range(1, 41))
+
+
+def test_bad_checkpoints_are_one_line_errors(
+    small_dataset: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "latest.pt").write_bytes(b"garbage")
+    args = [*tiny_args(small_dataset, run, num_envs=1), "--resume"]
+    assert main(args) == 1
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "unreadable" in err
+    # a checkpoint of another kind (an IL one) or another mode
+    torch.save({"kind": "xgx-il", "model": {}, "optimizer": {}, "progress": {}, "train_config": {}},
+               run / "latest.pt")  # fmt: skip
+    assert main(args) == 1
+    assert "'xgx-il' checkpoint" in capsys.readouterr().err
+    torch.save({"kind": "xgx-rl", "model": {}, "optimizer": {}, "progress": {},
+                "train_config": {"mode": "ppo"}}, run / "latest.pt")  # fmt: skip
+    assert main(args) == 1
+    assert "--mode ppo" in capsys.readouterr().err
+
+
+def test_pirlnav_schedule_freezes_then_ramps_the_actor() -> None:
+    cfg = TrainConfig(critic_warmup_updates=3, actor_ramp_updates=4, actor_lr=1e-4)
+    lrs = [actor_lr_at(u, cfg) for u in range(9)]
+    assert lrs[:3] == [0.0, 0.0, 0.0]
+    assert lrs[3:7] == pytest.approx([2.5e-5, 5e-5, 7.5e-5, 1e-4])
+    assert lrs[7:] == [1e-4, 1e-4]
+
+
+def test_preemption_waits_for_enough_steps_and_processes() -> None:
+    class Store:
+        def __init__(self) -> None:
+            self.values: dict[str, int] = {}
+
+        def add(self, key: str, value: int) -> int:
+            self.values[key] = self.values.get(key, 0) + value
+            return self.values[key]
+
+    group = Distributed(rank=1, world_size=5, store=Store())
+    assert not group.should_preempt(0, 40, 64, 0.6, 0.25)  # nobody finished
+    for _ in range(3):
+        group.mark_rollout_done(0)
+    assert group.should_preempt(0, 40, 64, 0.6, 0.25)  # 3 of 5 >= 0.6
+    assert not group.should_preempt(0, 10, 64, 0.6, 0.25)  # fewer than 16 own steps
+    assert not group.should_preempt(1, 40, 64, 0.6, 0.25)  # counters are per update
+    assert not group.should_preempt(0, 40, 64, 1.0, 0.25)  # sync fraction 1: never
+
+
+def test_a_preempted_rollout_is_a_prefix_view() -> None:
+    obs = {"x": torch.zeros(3, 2)}
+    storage = RolloutStorage.allocate(8, 3, obs, (1, 4))
+    for t in range(5):
+        storage.obs["x"][t + 1] = float(t + 1)
+        storage.actions[t] = t
+    view = storage.prefix(5)
+    assert view.num_steps == 5 and view.obs["x"].shape[0] == 6
+    view.after_update()
+    assert float(storage.obs["x"][0, 0, 0]) == 5.0  # observation 5 starts the next rollout
+    with pytest.raises(ValueError):
+        storage.prefix(9)
