@@ -25,6 +25,7 @@ COMMANDS: dict[tuple[str, ...], tuple[str, str, str]] = {
     ("segmenter", "train"): ("xgx.perception.train", "main", "train the RGB-D segmenter"),
     ("segmenter", "eval"): ("xgx.perception.evaluate", "main", "segmenter IoU + last-mile effect"),
     ("train",): ("xgx.train", "main", "RL fine-tuning on ObjectNav: PPO or XGX, torchrun-ready"),
+    ("bench", "train"): ("xgx.train_bench", "main", "xgx train steps/s with 1, 2, ... processes"),
     ("il",): ("xgx.train_il", "main", "behaviour cloning of the explorer from demonstrations"),
     ("demos",): ("xgx.demos", "main", "record expert demonstrations (chunked, resumable)"),
     ("bench", "exploit"): (

@@ -1,0 +1,112 @@
+"""`xgx bench train`: steps/s of `xgx train` with 1, 2, ... processes (DD-PPO scaling).
+
+For each process count K it launches a short `xgx train` run (through `torchrun` when K > 1) with
+the same per-process settings and a fresh policy, and measures, from process 0's curve, the
+environment steps of all processes per second of wall time over the updates after the first
+`warmup_updates` (which pay for imports, spawning workers and building houses). Prints JSON:
+one row per K with steps/s, rollout / learner seconds per update, and the speed-up over K = 1.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import socket
+import subprocess
+import sys
+import tempfile
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import tyro
+
+
+@dataclass
+class BenchTrainConfig:
+    """Throughput of `xgx train` with several process counts."""
+
+    nproc: list[int] = field(default_factory=lambda: [1, 2])
+    """process counts to measure"""
+    mode: str = "xgx"
+    num_envs: int = 4
+    """environments per process"""
+    vector: str = "sync"
+    """sync: each process steps its envs itself (one core per process); async: subprocesses"""
+    camera: str = "128"
+    rollout_steps: int = 32
+    updates: int = 6
+    """measured updates"""
+    warmup_updates: int = 2
+    threads: int = 1
+    """torch threads per process"""
+    split: str = "train"
+    json: bool = True
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def run_one(cfg: BenchTrainConfig, k: int, run_dir: Path) -> dict[str, Any]:
+    frames = (cfg.updates + cfg.warmup_updates) * cfg.rollout_steps * cfg.num_envs * k
+    args = [
+        "train",
+        "--mode", cfg.mode,
+        "--num-envs", str(cfg.num_envs),
+        "--vector", cfg.vector,
+        "--camera", cfg.camera,
+        "--rollout-steps", str(cfg.rollout_steps),
+        "--total-frames", str(frames),
+        "--split", cfg.split,
+        "--threads", str(cfg.threads),
+        "--sync-fraction", "1.0",
+        "--ckpt-every", "1000000",
+        "--run-dir", str(run_dir),
+        "--no-progress",
+    ]  # fmt: skip
+    env = {**os.environ, "MUJOCO_GL": "egl", "OMP_NUM_THREADS": str(cfg.threads)}
+    if k == 1:
+        cmd = [sys.executable, "-m", "xgx.cli", *args]
+    else:
+        torchrun = str(Path(sys.executable).with_name("torchrun"))
+        cmd = [torchrun, f"--nproc_per_node={k}", f"--master_port={_free_port()}",
+               "-m", "xgx.cli", *args]  # fmt: skip
+    done = subprocess.run(cmd, env=env, capture_output=True, text=True)
+    if done.returncode != 0:
+        raise RuntimeError(f"xgx train with {k} processes failed:\n{done.stderr[-3000:]}")
+    with (run_dir / "curve.csv").open() as f:
+        rows = list(csv.DictReader(f))[cfg.warmup_updates :]
+    steps = cfg.rollout_steps * cfg.num_envs * k * len(rows)
+    seconds = sum(float(r["rollout_seconds"]) + float(r["learner_seconds"]) for r in rows)
+    return {
+        "nproc": k,
+        "steps_per_s": steps / seconds,
+        "measured_updates": len(rows),
+        "rollout_seconds_per_update": sum(float(r["rollout_seconds"]) for r in rows) / len(rows),
+        "learner_seconds_per_update": sum(float(r["learner_seconds"]) for r in rows) / len(rows),
+        "env_seconds_per_update": sum(float(r["env_seconds"]) for r in rows) / len(rows),
+    }
+
+
+def main(argv: list[str]) -> int:
+    cfg = tyro.cli(BenchTrainConfig, args=argv)
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for k in cfg.nproc:
+            rows.append(run_one(cfg, k, Path(tmp) / f"k{k}"))
+    base = next((r["steps_per_s"] for r in rows if r["nproc"] == 1), None)
+    for r in rows:
+        r["speedup_vs_1"] = r["steps_per_s"] / base if base else None
+    out = {
+        "benchmark": "xgx bench train",
+        "config": asdict(cfg),
+        "cpu_count": os.cpu_count(),
+        "rows": rows,
+        "command": "xgx bench train " + " ".join(argv),
+    }
+    sys.stdout.write(json.dumps(out, indent=None if cfg.json else 2) + "\n")
+    return 0
