@@ -262,8 +262,7 @@ def record(cfg: DemosConfig) -> dict[str, Any]:
     meta_file = out / "meta.json"
     if meta_file.exists():
         check_meta(json.loads(meta_file.read_text()), meta, meta_file)
-    else:
-        meta_file.write_text(json.dumps(meta, indent=2) + "\n")
+    meta_file.write_text(json.dumps(meta, indent=2) + "\n")
     k = cfg.episodes_per_chunk
     chunks = [c for c in range((n + k - 1) // k) if not chunk_path(out, c).exists()]
     todo = [(cfg, dataset_path, c, n, str(out)) for c in chunks]

@@ -1,0 +1,38 @@
+#!/usr/bin/env bash
+# The commands behind results/objectnav/il/ and results/objectnav/experts/ (issue 5), from the
+# repo root on 2 CPU cores. Wall times here: dataset 70 s; demonstrations ~90 min (2 processes);
+# behaviour cloning see results/objectnav/il/summary.json; each 200-episode evaluation ~10 min.
+# Every step resumes: rerunning the script continues where it stopped.
+set -euo pipefail
+export MUJOCO_GL=egl
+XGX=.venv/bin/xgx
+DATA=data/objectnav/train_demos_g6_520x5.json.gz
+DEMOS=runs/demos/frontier_train
+EPISODES=${EPISODES:-2208}   # 138 chunks of 16 episodes
+RUN=runs/il/cpu_frontier
+OUT=results/objectnav/il
+mkdir -p "$OUT" results/objectnav/experts
+
+# the experts on 200 validation episodes (camera 128x128, the demonstrations' camera)
+for agent in frontier shortest_path; do
+  $XGX eval --agent $agent --split val --episodes 200 --camera 128 --no-progress \
+    --out-dir runs/eval/${agent}_val200_128 --json > results/objectnav/experts/${agent}_val200.json
+done
+
+# 2600 training episodes from 520 training houses; frontier demonstrations of the first $EPISODES
+[ -f "$DATA" ] || $XGX dataset make --split train --houses 520 --episodes-per-house 5 --out "$DATA"
+$XGX demos --expert frontier --dataset "$DATA" --camera 128 --episodes "$EPISODES" \
+  --out-dir "$DEMOS" --jobs 2
+
+# behaviour cloning (cpu preset: 64x64 RGB-D); held-out accuracy on 5% of the demonstrations
+$XGX il --demos "$DEMOS" --run-dir "$RUN" --epochs ${IL_EPOCHS:-8} --threads 2 \
+  $( [ -f "$RUN/latest.pt" ] && echo --resume ) \
+  > "$OUT/il_summary.json"
+cp "$RUN/curve.png" "$RUN/curve.csv" "$OUT/"
+
+# the IL agent on 200 validation episodes, alone and with the exploit module (delta 2.5 m)
+for exploit in false true; do
+  $XGX eval --agent policy --agent-option checkpoint=$RUN/latest.pt exploit=$exploit \
+    --split val --episodes 200 --camera 128 --no-progress \
+    --out-dir runs/eval/il_exploit_${exploit}_val200 --json > "$OUT/eval_exploit_${exploit}.json"
+done
