@@ -168,3 +168,17 @@ def test_a_preempted_rollout_is_a_prefix_view() -> None:
     assert float(storage.obs["x"][0, 0, 0]) == 5.0  # observation 5 starts the next rollout
     with pytest.raises(ValueError):
         storage.prefix(9)
+
+
+def test_yaml_config_gives_defaults_and_flags_override(tmp_path: Path) -> None:
+    from xgx.train import load_config
+
+    cfg_file = tmp_path / "c.yaml"
+    cfg_file.write_text("mode: ppo\nnum_envs: 3\nppo:\n  epochs: 5\n")
+    cfg = load_config(["--config", str(cfg_file), "--num-envs", "2"])
+    assert (cfg.mode, cfg.num_envs, cfg.ppo.epochs, cfg.ppo.clip) == ("ppo", 2, 5, 0.2)
+    cfg_file.write_text("mood: ppo\n")
+    with pytest.raises(SystemExit, match="mood"):
+        load_config(["--config", str(cfg_file)])
+    for name in ("finetune_xgx", "finetune_ppo"):  # the committed configs parse
+        assert load_config(["--config", str(ROOT / "configs" / f"{name}.yaml")]).num_envs == 4
