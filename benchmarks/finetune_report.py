@@ -40,16 +40,10 @@ def main(folder: str) -> None:
         if not path.exists():
             continue
         s = json.loads(path.read_text())
-        table[name] = {k: s.get(k) for k in KEYS} | {
-            f"{k}_ci95": s.get(f"{k}_ci95") for k in KEYS
-        }
+        table[name] = {k: s.get(k) for k in KEYS} | {f"{k}_ci95": s.get(f"{k}_ci95") for k in KEYS}
         table[name]["episodes"] = s["episodes"]
         table[name]["command"] = s["command"]
-        lines.append(
-            f"| {label} | {s['episodes']} | "
-            + " | ".join(fmt(s, k) for k in KEYS)
-            + " |"
-        )
+        lines.append(f"| {label} | {s['episodes']} | " + " | ".join(fmt(s, k) for k in KEYS) + " |")
     (out / "table.md").write_text("\n".join(lines) + "\n")
     (out / "table.json").write_text(json.dumps(table, indent=2) + "\n")
     curves = {}
@@ -67,8 +61,11 @@ def main(folder: str) -> None:
         fig, axes = plt.subplots(1, 3, figsize=(15, 4))
         for mode, rows in curves.items():
             frames = [float(r["frames"]) / 1e3 for r in rows]
-            for ax, key in zip(axes, ("episode_success", "episode_spl", "teacher_fraction")):
-                values = [float(r[key]) if r[key] not in ("", "nan") else float("nan") for r in rows]
+            keys = ("episode_success", "episode_spl", "teacher_fraction")
+            for ax, key in zip(axes, keys, strict=True):
+                values = [
+                    float(r[key]) if r[key] not in ("", "nan") else float("nan") for r in rows
+                ]
                 # a running mean over 10 updates: each update ends only a few episodes
                 smooth = [
                     sum(v for v in values[max(0, i - 9) : i + 1] if v == v)
