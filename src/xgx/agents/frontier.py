@@ -192,7 +192,9 @@ def frontier_expert(env: Any, delta_m: float = 5.0) -> CompositeAgent:
     the exploit module (ground-truth semantics)."""
     camera = camera_of(env)
     tilt = tilt_of(env)
-    switch = SwitchConfig(delta_m=delta_m, exit_delta_m=delta_m + 0.5)
+    # ray range (heading-invariant) as when the demonstrations of results/objectnav/il were
+    # recorded; the expert sees the goal from up to 5 m, where z-depth is farthest from range
+    switch = SwitchConfig(delta_m=delta_m, exit_delta_m=delta_m + 0.5, distance="range")
     exploit = ExploitConfig(map_size_m=2 * delta_m + 4.0, max_depth_m=delta_m + 1.0)
     explorer = FrontierExplorer(camera, tilt_rad=tilt.initial_rad)
     return CompositeAgent(explorer, camera, switch, exploit, tilt=tilt)
