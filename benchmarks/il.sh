@@ -8,7 +8,7 @@ export MUJOCO_GL=egl
 XGX=.venv/bin/xgx
 DATA=data/objectnav/train_demos_g6_520x5.json.gz
 DEMOS=runs/demos/frontier_train
-EPISODES=${EPISODES:-2208}   # 138 chunks of 16 episodes
+EPISODES=${EPISODES:-2320}   # 145 chunks of 16 episodes: >= 2000 successful at the expert's 0.87
 RUN=runs/il/cpu_frontier
 OUT=results/objectnav/il
 mkdir -p "$OUT" results/objectnav/experts
@@ -25,7 +25,7 @@ $XGX demos --expert frontier --dataset "$DATA" --camera 128 --episodes "$EPISODE
   --out-dir "$DEMOS" --jobs 2
 
 # behaviour cloning (cpu preset: 64x64 RGB-D); held-out accuracy on 5% of the demonstrations
-$XGX il --demos "$DEMOS" --run-dir "$RUN" --epochs ${IL_EPOCHS:-8} --threads 2 \
+$XGX il --demos "$DEMOS" --run-dir "$RUN" --epochs ${IL_EPOCHS:-10} --threads 2 \
   $( [ -f "$RUN/latest.pt" ] && echo --resume ) \
   > "$OUT/il_summary.json"
 cp "$RUN/curve.png" "$RUN/curve.csv" "$OUT/"

@@ -140,15 +140,9 @@ def meta_of(cfg: DemosConfig, dataset_path: str, n: int) -> dict[str, Any]:
     }
 
 
-# immutable facts of a recording: a resumed run must agree on them
-MATCH_KEYS = (
-    "meta_version",
-    "expert",
-    "dataset_sha256",
-    "episodes",
-    "camera",
-    "episodes_per_chunk",
-)
+# immutable facts of a recording: a resumed run must agree on them (not the episode count:
+# chunk c always holds the same episodes, so a recording can be extended or cut)
+MATCH_KEYS = ("meta_version", "expert", "dataset_sha256", "camera", "episodes_per_chunk")
 
 
 def check_meta(found: dict[str, Any], wanted: dict[str, Any], path: Path) -> None:

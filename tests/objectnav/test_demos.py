@@ -75,3 +75,10 @@ def test_a_folder_recorded_differently_is_refused(small_dataset: str, tmp_path: 
         record(config(small_dataset, out, episodes=2, camera="48x48"))
     meta = json.loads((out / "meta.json").read_text())
     assert meta["expert"] == "shortest_path"
+
+
+def test_a_recording_can_be_extended(small_dataset: str, tmp_path: Path) -> None:
+    out = tmp_path / "demos"
+    record(config(small_dataset, out, episodes=2))
+    summary = record(config(small_dataset, out, episodes=4))
+    assert summary["episodes"] == 4 and json.loads((out / "meta.json").read_text())["episodes"] == 4
