@@ -24,7 +24,6 @@ ev() {  # name checkpoint exploit
 ev a_ppo runs/train/ppo/latest.pt false &
 ev b_ppo_exploit runs/train/ppo/latest.pt true &
 wait
-ev c_xgx runs/train/xgx/latest.pt true &
-ev il_exploit runs/il/cpu_frontier/latest.pt true &
-wait
+ev c_xgx runs/train/xgx/latest.pt true
+# the start point (IL + exploit module) is results/objectnav/il/eval_exploit_true.json
 .venv/bin/python benchmarks/finetune_report.py "$OUT"

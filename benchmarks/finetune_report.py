@@ -37,6 +37,8 @@ def main(folder: str) -> None:
     ]
     for name, label in ROWS:
         path = out / f"eval_{name}.json"
+        if name == "il_exploit":  # the start point, evaluated by benchmarks/il.sh
+            path = out.parent / "il" / "eval_exploit_true.json"
         if not path.exists():
             continue
         s = json.loads(path.read_text())
