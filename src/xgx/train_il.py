@@ -441,7 +441,8 @@ def plot_curve(curve: list[dict[str, float]], path: Path, cfg: ILConfig) -> None
     import matplotlib.pyplot as plt
 
     frames = [r["frames"] / 1e6 for r in curve]
-    fig, axes = plt.subplots(1, 3, figsize=(14, 4))
+    evals = [r for r in curve if "eval_success" in r]
+    fig, axes = plt.subplots(1, 3 if evals else 2, figsize=(14 if evals else 10, 4))
     for key, style in (("loss", "-"), ("val_loss", "--")):
         axes[0].plot(frames, [r.get(key, np.nan) for r in curve], style, label=key)
     axes[0].set_ylabel("inflection-weighted cross-entropy")
@@ -452,19 +453,18 @@ def plot_curve(curve: list[dict[str, float]], path: Path, cfg: ILConfig) -> None
     ):
         axes[1].plot(frames, [r.get(key, np.nan) for r in curve], style, label=key)
     axes[1].set_ylabel("action accuracy")
-    evals = [r for r in curve if "eval_success" in r]
-    for key, marker in (
-        ("eval_success", "o-"),
-        ("eval_spl", "s--"),
-        ("eval_exploit_success", "o-"),
-        ("eval_exploit_spl", "s--"),
-    ):
-        if evals:
+    if evals:
+        for key, marker in (
+            ("eval_success", "o-"),
+            ("eval_spl", "s--"),
+            ("eval_exploit_success", "o-"),
+            ("eval_exploit_spl", "s--"),
+        ):
             axes[2].plot(
                 [r["frames"] / 1e6 for r in evals], [r[key] for r in evals], marker, label=key
             )
-    axes[2].set_ylabel(f"val ObjectNav ({cfg.eval_episodes} episodes)")
-    axes[2].set_ylim(0, 1)
+        axes[2].set_ylabel(f"val ObjectNav ({cfg.eval_episodes} episodes)")
+        axes[2].set_ylim(0, 1)
     for ax in axes:
         ax.set_xlabel("demonstration frames trained on (millions)")
         ax.grid(alpha=0.3)
