@@ -108,3 +108,24 @@ def test_the_checkpoint_drives_an_agent(small_dataset: str, demos_dir: str, tmp_
         assert 1 <= record["num_steps"] <= 40
         if exploit:
             assert "exploit_steps" in record
+
+
+def test_explorer_without_stop_never_stops() -> None:
+    import numpy as np
+
+    from xgx.agents.policy_agent import PolicyExplorer
+    from xgx.policy.objectnav_net import PolicyConfig, build_objectnav_policy
+
+    policy = build_objectnav_policy(PolicyConfig(image_hw=(32, 32), hidden_size=16))
+    with torch.no_grad():
+        policy.actor.bias[0] = 50.0  # STOP almost surely
+    obs = {
+        "rgb": np.zeros((32, 32, 3), np.uint8),
+        "depth": np.ones((32, 32, 1), np.float32),
+        "objectgoal": np.array([1]),
+        "gps": np.zeros(2, np.float32),
+        "compass": np.zeros(1, np.float32),
+    }
+    assert PolicyExplorer(policy, seed=0).act(obs) == 0
+    explorer = PolicyExplorer(policy, seed=0, allow_stop=False)
+    assert all(explorer.act(obs) != 0 for _ in range(20))

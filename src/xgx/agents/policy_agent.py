@@ -58,10 +58,15 @@ class PolicyExplorer:
     """Steps a recurrent policy on one environment (see the module docstring)."""
 
     def __init__(
-        self, policy: RecurrentActorCritic, deterministic: bool = False, seed: int = 0
+        self,
+        policy: RecurrentActorCritic,
+        deterministic: bool = False,
+        seed: int = 0,
+        allow_stop: bool = True,
     ) -> None:
         self.policy = policy
         self.deterministic = deterministic
+        self.allow_stop = allow_stop
         self.generator = torch.Generator().manual_seed(seed)
         self.reset()
 
@@ -76,6 +81,9 @@ class PolicyExplorer:
         logits, _, self.hidden = self.policy.forward_step(
             obs_to_batch(obs), self.hidden, self.start, self.prev_action
         )
+        if not self.allow_stop:  # STOP is the exploit module's alone
+            logits = logits.clone()
+            logits[0, 0] = -torch.inf
         probs = torch.softmax(logits[0], -1)
         self.last_probs = probs.numpy()
         if self.deterministic:
@@ -99,14 +107,19 @@ def policy_agent(
     seed: int = 0,
     delta_m: float = 2.5,
     policy: RecurrentActorCritic | None = None,
+    explorer_stop: bool = True,
 ) -> PolicyExplorer | CompositeAgent:
     """`--agent policy`: options `checkpoint` (path), `exploit` (decomposition at inference),
-    `deterministic` (argmax), `seed` (sampling), `delta_m` (the switch distance)."""
+    `deterministic` (argmax), `seed` (sampling), `delta_m` (the switch distance),
+    `explorer_stop` (false: with the exploit module, only it may call STOP; the frontier
+    expert's demonstrations stop that way)."""
     if policy is None:
         if checkpoint is None:
             raise ValueError("--agent policy needs --agent-option checkpoint=PATH")
         policy, _ = load_policy(checkpoint)
-    explorer = PolicyExplorer(policy, deterministic=deterministic, seed=seed)
+    explorer = PolicyExplorer(
+        policy, deterministic=deterministic, seed=seed, allow_stop=explorer_stop or not exploit
+    )
     if not exploit:
         return explorer
     return CompositeAgent(
