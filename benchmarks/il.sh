@@ -36,3 +36,7 @@ for exploit in false true; do
     --split val --episodes 200 --camera 128 --no-progress \
     --out-dir runs/eval/il_exploit_${exploit}_val200 --json > "$OUT/eval_exploit_${exploit}.json"
 done
+# ... and with the exploit module alone allowed to call STOP (as in the frontier demonstrations)
+$XGX eval --agent policy --agent-option checkpoint=$RUN/latest.pt exploit=true explorer_stop=false \
+  --split val --episodes 200 --camera 128 --no-progress \
+  --out-dir runs/eval/il_exploit_true_nostop_val200 --json > "$OUT/eval_exploit_true_explorer_stop_false.json"
