@@ -108,11 +108,14 @@ def policy_agent(
     delta_m: float = 2.5,
     policy: RecurrentActorCritic | None = None,
     explorer_stop: bool = True,
+    threads: int = 1,
 ) -> PolicyExplorer | CompositeAgent:
     """`--agent policy`: options `checkpoint` (path), `exploit` (decomposition at inference),
     `deterministic` (argmax), `seed` (sampling), `delta_m` (the switch distance),
     `explorer_stop` (false: with the exploit module, only it may call STOP; the frontier
-    expert's demonstrations stop that way)."""
+    expert's demonstrations stop that way), `threads` (torch CPU threads: one step of one
+    environment gains nothing from more, and several evaluations side by side lose a lot)."""
+    torch.set_num_threads(int(threads))
     if policy is None:
         if checkpoint is None:
             raise ValueError("--agent policy needs --agent-option checkpoint=PATH")
