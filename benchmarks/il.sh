@@ -40,3 +40,16 @@ done
 $XGX eval --agent policy --agent-option checkpoint=$RUN/latest.pt exploit=true explorer_stop=false \
   --split val --episodes 200 --camera 128 --no-progress \
   --out-dir runs/eval/il_exploit_true_nostop_val200 --json > "$OUT/eval_exploit_true_explorer_stop_false.json"
+
+# the same training on all 2,019 successful demonstrations (no held-out episodes), and its
+# evaluations: results/objectnav/il/all_demos/
+ALL=runs/il/cpu_frontier_all
+mkdir -p "$OUT/all_demos"
+$XGX il --demos "$DEMOS" --run-dir "$ALL" --epochs ${IL_EPOCHS:-10} --threads 2 --val-fraction 0 \
+  $( [ -f "$ALL/latest.pt" ] && echo --resume ) > "$OUT/all_demos/il_summary.json"
+cp "$ALL/curve.png" "$ALL/curve.csv" "$OUT/all_demos/"
+for opts in "exploit=true" "exploit=true explorer_stop=false" "exploit=false"; do
+  name=$(echo "$opts" | sed 's/exploit=true explorer_stop=false/exploit_true_explorer_stop_false/; s/=/_/g')
+  $XGX eval --agent policy --agent-option checkpoint=$ALL/latest.pt $opts --split val --episodes 200 \
+    --camera 128 --no-progress --out-dir runs/eval/ilall_$name --json > "$OUT/all_demos/eval_$name.json"
+done
