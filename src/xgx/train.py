@@ -24,7 +24,6 @@ count and the curve from the last checkpoint), `summary.json`.
 
 from __future__ import annotations
 
-import csv
 import hashlib
 import json
 import math
@@ -41,12 +40,14 @@ import torch
 import tyro
 
 from xgx import __version__
+from xgx.algo import bootstrap
 from xgx.algo.distributed import Distributed
 from xgx.algo.ppo import PPOConfig, ppo_update
 from xgx.algo.storage import RolloutStorage
 from xgx.policy.actor_critic import RecurrentActorCritic
 from xgx.policy.objectnav_net import PRESETS, PolicyConfig, build_objectnav_policy
 from xgx.utils.checkpoint import CheckpointError, read_checkpoint, write_checkpoint
+from xgx.utils.runlog import tensorboard_writer, write_curve
 
 CHECKPOINT_KIND = "xgx-rl"
 POLICY_KEYS = ("rgb", "depth", "objectgoal", "gps", "compass")
@@ -250,7 +251,7 @@ def train(cfg: TrainConfig) -> dict[str, Any]:
     storage.set_first(policy_obs(obs_np), hidden, start, prev)
     frames_per_update = t_max * n * group.world_size
     total_updates = math.ceil(cfg.total_frames / frames_per_update)
-    writer = _writer(run_dir) if group.is_main else None
+    writer = tensorboard_writer(run_dir) if group.is_main else None
     digests: list[str] = []
     t_start = time.perf_counter()
     seconds_before = progress.seconds
@@ -285,7 +286,9 @@ def train(cfg: TrainConfig) -> dict[str, Any]:
             env_seconds += time.perf_counter() - te
             terminated_t = torch.as_tensor(terminated)
             truncated_t = torch.as_tensor(truncated)
-            final_values = _final_values(policy, info, truncated, next_hidden, executed)
+            final_values = bootstrap.final_values(
+                policy, info, truncated, next_hidden, executed, POLICY_KEYS
+            )
             storage.insert(
                 actions=executed,
                 logprobs=logp.gather(1, executed[:, None])[:, 0],
@@ -349,7 +352,7 @@ def train(cfg: TrainConfig) -> dict[str, Any]:
         if group.is_main:
             curve.append(row)
             _log(writer, row)
-            _write_curve(run_dir / "curve.csv", curve)
+            write_curve(run_dir / "curve.csv", curve)
             if cfg.progress:
                 print(_line(row, total_updates), file=sys.stderr, flush=True)
             if progress.update % cfg.ckpt_every == 0 or progress.update == total_updates:
@@ -377,28 +380,6 @@ def train(cfg: TrainConfig) -> dict[str, Any]:
     group.barrier()
     group.close()
     return summary
-
-
-def _final_values(
-    policy: RecurrentActorCritic,
-    info: dict[str, Any],
-    truncated: np.ndarray,
-    hidden: torch.Tensor,
-    executed: torch.Tensor,
-) -> torch.Tensor:
-    """Critic value of the final observation of each truncated episode (0 elsewhere)."""
-    values = torch.zeros(len(truncated))
-    idx = np.flatnonzero(truncated)
-    if len(idx) == 0:
-        return values
-    final = info["final_obs"]
-    obs = {k: torch.as_tensor(np.stack([final[i][k] for i in idx])) for k in POLICY_KEYS}
-    with torch.no_grad():
-        _, v, _ = policy.forward_step(
-            obs, hidden[idx], torch.zeros(len(idx), dtype=torch.bool), executed[idx]
-        )
-    values[idx] = v
-    return values
 
 
 def _finished_episodes(info: dict[str, Any]) -> list[dict[str, float]]:
@@ -446,12 +427,6 @@ def _save(
     )
 
 
-def _writer(run_dir: Path) -> Any:
-    from torch.utils.tensorboard import SummaryWriter
-
-    return SummaryWriter(str(run_dir))
-
-
 def _log(writer: Any, row: dict[str, float]) -> None:
     step = int(row["frames"])
     for key, value in row.items():
@@ -466,16 +441,6 @@ def _log(writer: Any, row: dict[str, float]) -> None:
         )
         writer.add_scalar(f"{group}/{key}", value, step)
     writer.flush()
-
-
-def _write_curve(path: Path, curve: list[dict[str, float]]) -> None:
-    keys: list[str] = []
-    for row in curve:
-        keys += [k for k in row if k not in keys]
-    with path.open("w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=keys)
-        w.writeheader()
-        w.writerows(curve)
 
 
 def _line(row: dict[str, float], total: int) -> str:

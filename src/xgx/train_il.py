@@ -13,7 +13,6 @@ to the run folder. Frames/s counts demonstration steps trained on per second of 
 
 from __future__ import annotations
 
-import csv
 import json
 import math
 import random
@@ -39,6 +38,7 @@ from xgx.demos import Demos, load_demos
 from xgx.policy.actor_critic import RecurrentActorCritic
 from xgx.policy.objectnav_net import PRESETS, PolicyConfig, build_objectnav_policy
 from xgx.utils.checkpoint import CheckpointError, read_checkpoint, write_checkpoint
+from xgx.utils.runlog import tensorboard_writer, write_curve
 
 CHECKPOINT_KIND = "xgx-il"
 
@@ -278,7 +278,7 @@ def train(cfg: ILConfig) -> dict[str, Any]:
     layout = layout_of(state.epoch)
     chunks_per_epoch = layout.num_chunks // cfg.chunk_len
     total_updates = int(math.ceil(cfg.epochs * chunks_per_epoch))
-    writer = _writer(run_dir)
+    writer = tensorboard_writer(run_dir)
     window: list[dict[str, float]] = []
     t0 = time.perf_counter()
     seconds_before = state.train_seconds
@@ -321,7 +321,7 @@ def train(cfg: ILConfig) -> dict[str, Any]:
             curve.append(row)
             _log(writer, row)
             _say(cfg, _line(row, total_updates))
-            _write_curve(run_dir / "curve.csv", curve)
+            write_curve(run_dir / "curve.csv", curve)
         if state.update % cfg.ckpt_every == 0 or state.update == total_updates:
             _save(run_dir, policy, optimizer, cfg, pcfg, state, curve, hidden, info)
     writer.close()
@@ -388,12 +388,6 @@ def _save(
     )
 
 
-def _writer(run_dir: Path) -> Any:
-    from torch.utils.tensorboard import SummaryWriter
-
-    return SummaryWriter(str(run_dir))
-
-
 def _log(writer: Any, row: dict[str, float]) -> None:
     step = int(row["frames"])
     for key, value in row.items():
@@ -402,16 +396,6 @@ def _log(writer: Any, row: dict[str, float]) -> None:
         group = "eval" if key.startswith("eval_") else "val" if key.startswith("val_") else "train"
         writer.add_scalar(f"{group}/{key}", value, step)
     writer.flush()
-
-
-def _write_curve(path: Path, curve: list[dict[str, float]]) -> None:
-    keys: list[str] = []
-    for row in curve:
-        keys += [k for k in row if k not in keys]
-    with path.open("w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=keys)
-        w.writeheader()
-        w.writerows(curve)
 
 
 def _line(row: dict[str, float], total: int) -> str:

@@ -12,7 +12,6 @@ mean return of the last `return_window` finished training episodes (whatever act
 
 from __future__ import annotations
 
-import csv
 import json
 import math
 import multiprocessing as mp
@@ -32,6 +31,7 @@ import tyro
 import yaml
 
 from xgx import __version__
+from xgx.algo import bootstrap
 from xgx.algo.ppo import PPOConfig, ppo_update
 from xgx.algo.storage import RolloutStorage
 from xgx.envs.minigrid import make_vector_env, resolve_env_id
@@ -39,6 +39,7 @@ from xgx.exploit.grid_bfs import plan_actions
 from xgx.policy.actor_critic import RecurrentActorCritic
 from xgx.policy.grid_encoder import GridEncoder
 from xgx.utils.checkpoint import read_checkpoint, write_checkpoint
+from xgx.utils.runlog import tensorboard_writer, write_curve
 
 Algo = Literal["ppo", "xgx"]
 CURVE_FIELDS = (
@@ -178,28 +179,6 @@ def _exploit_override(
     return torch.where(teacher, planned, sampled), teacher
 
 
-def _final_values(
-    policy: RecurrentActorCritic,
-    info: dict[str, Any],
-    truncated: np.ndarray,
-    hidden: torch.Tensor,
-    executed: torch.Tensor,
-) -> torch.Tensor:
-    """Critic value of the final observation of each truncated episode (0 elsewhere)."""
-    values = torch.zeros(len(truncated))
-    idx = np.flatnonzero(truncated)
-    if len(idx) == 0:
-        return values
-    final = info["final_obs"]
-    obs = {k: torch.as_tensor(np.stack([final[i][k] for i in idx])) for k in final[idx[0]]}
-    with torch.no_grad():
-        _, v, _ = policy.forward_step(
-            obs, hidden[idx], torch.zeros(len(idx), dtype=torch.bool), executed[idx]
-        )
-    values[idx] = v
-    return values
-
-
 def train_run(
     cfg: RunConfig,
     run_dir: Path,
@@ -244,7 +223,7 @@ def train_run(
         torch.ones(cfg.num_envs, dtype=torch.bool),
         torch.zeros(cfg.num_envs, dtype=torch.long),
     )
-    writer = _writer(run_dir) if cfg.tensorboard else None
+    writer = tensorboard_writer(run_dir) if cfg.tensorboard else None
     ep_return = np.zeros(cfg.num_envs)
     start_time = time.perf_counter()
     start_frames = frames
@@ -260,7 +239,7 @@ def train_run(
             executed, teacher = _exploit_override(cfg.algo, obs_np["image"], sampled)
             obs_np, reward, terminated, truncated, info = envs.step(executed.numpy())
             truncated = truncated & ~terminated
-            final_values = _final_values(policy, info, truncated, next_hidden, executed)
+            final_values = bootstrap.final_values(policy, info, truncated, next_hidden, executed)
             storage.insert(
                 actions=executed,
                 logprobs=dist.log_prob(executed),
@@ -310,7 +289,7 @@ def train_run(
 
     wall = time.perf_counter() - start_time
     save_checkpoint(run_dir, policy, optimizer, cfg, update, frames, curve, returns_window)
-    _write_curve(run_dir / "curve.csv", curve)
+    write_curve(run_dir / "curve.csv", curve, CURVE_FIELDS)
     result: dict[str, Any] = {
         "name": run_name(cfg),
         "env": cfg.env,
@@ -337,12 +316,6 @@ def train_run(
     return result
 
 
-def _writer(run_dir: Path) -> Any:
-    from torch.utils.tensorboard import SummaryWriter
-
-    return SummaryWriter(str(run_dir))
-
-
 def _log(writer: Any, row: dict[str, float], frames: int) -> None:
     writer.add_scalar("charts/episodic_return", row["train_return"], frames)
     writer.add_scalar("charts/teacher_fraction", row.get("teacher_fraction", 0.0), frames)
@@ -366,13 +339,6 @@ def _log(writer: Any, row: dict[str, float], frames: int) -> None:
     ):
         if k in row and row[k] == row[k]:
             writer.add_scalar(f"losses/{k}", row[k], frames)
-
-
-def _write_curve(path: Path, curve: list[dict[str, float]]) -> None:
-    with path.open("w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=CURVE_FIELDS, extrasaction="ignore")
-        w.writeheader()
-        w.writerows(curve)
 
 
 # ---------------------------------------------------------------- evaluation
