@@ -115,8 +115,8 @@ def policy_agent(
     `explorer_stop` (false: with the exploit module, only it may call STOP; the frontier
     expert's demonstrations stop that way), `threads` (torch CPU threads: one step of one
     environment gains nothing from more, and several evaluations side by side lose a lot)."""
-    torch.set_num_threads(int(threads))
-    if policy is None:
+    if policy is None:  # the `xgx eval` path; a trainer passing its policy keeps its threads
+        torch.set_num_threads(int(threads))
         if checkpoint is None:
             raise ValueError("--agent policy needs --agent-option checkpoint=PATH")
         policy, _ = load_policy(checkpoint)
