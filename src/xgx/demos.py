@@ -22,7 +22,6 @@ demonstration sets fit in memory.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import multiprocessing as mp
 import os
@@ -36,6 +35,7 @@ import numpy as np
 import tyro
 
 from xgx.envs.objectnav import dataset as ds
+from xgx.utils.hashing import file_sha256
 
 META_VERSION = 1
 
@@ -119,10 +119,6 @@ class Demos:
         )
 
 
-def _sha256(path: str) -> str:
-    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
-
-
 def chunk_path(out_dir: Path, chunk: int) -> Path:
     return out_dir / f"chunk_{chunk:05d}.npz"
 
@@ -132,7 +128,7 @@ def meta_of(cfg: DemosConfig, dataset_path: str, n: int) -> dict[str, Any]:
         "meta_version": META_VERSION,
         "expert": cfg.expert,
         "dataset": dataset_path,
-        "dataset_sha256": _sha256(dataset_path),
+        "dataset_sha256": file_sha256(dataset_path),
         "episodes": n,
         "camera": cfg.camera,
         "episodes_per_chunk": cfg.episodes_per_chunk,

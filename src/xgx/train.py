@@ -167,16 +167,12 @@ def policy_obs(obs: dict[str, np.ndarray]) -> dict[str, torch.Tensor]:
 
 
 def load_start(cfg: TrainConfig) -> tuple[RecurrentActorCritic, PolicyConfig]:
-    from xgx.agents.policy_agent import policy_config_from_dict
+    from xgx.agents.policy_agent import load_policy
 
     if cfg.il_checkpoint is None:
         pcfg = PRESETS[cfg.preset]()
         return build_objectnav_policy(pcfg), pcfg
-    state = read_checkpoint(Path(cfg.il_checkpoint), {"model", "policy_config"})
-    pcfg = policy_config_from_dict(state["policy_config"])
-    policy = build_objectnav_policy(pcfg)
-    policy.load_state_dict(state["model"])
-    return policy, pcfg
+    return load_policy(cfg.il_checkpoint)
 
 
 def make_optimizer(policy: RecurrentActorCritic, cfg: TrainConfig) -> torch.optim.Adam:

@@ -45,10 +45,19 @@ class BenchTrainConfig:
     json: bool = True
 
 
-def _free_port() -> int:
+def free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         return int(s.getsockname()[1])
+
+
+def xgx_command(args: list[str], nproc: int = 1) -> list[str]:
+    """`python -m xgx.cli ARGS`, through `torchrun` (a free local port) when nproc > 1."""
+    if nproc == 1:
+        return [sys.executable, "-m", "xgx.cli", *args]
+    torchrun = str(Path(sys.executable).with_name("torchrun"))
+    return [torchrun, f"--nproc_per_node={nproc}", f"--master_port={free_port()}",
+            "-m", "xgx.cli", *args]  # fmt: skip
 
 
 def run_one(cfg: BenchTrainConfig, k: int, run_dir: Path) -> dict[str, Any]:
@@ -69,13 +78,7 @@ def run_one(cfg: BenchTrainConfig, k: int, run_dir: Path) -> dict[str, Any]:
         "--no-progress",
     ]  # fmt: skip
     env = {**os.environ, "MUJOCO_GL": "egl", "OMP_NUM_THREADS": str(cfg.threads)}
-    if k == 1:
-        cmd = [sys.executable, "-m", "xgx.cli", *args]
-    else:
-        torchrun = str(Path(sys.executable).with_name("torchrun"))
-        cmd = [torchrun, f"--nproc_per_node={k}", f"--master_port={_free_port()}",
-               "-m", "xgx.cli", *args]  # fmt: skip
-    done = subprocess.run(cmd, env=env, capture_output=True, text=True)
+    done = subprocess.run(xgx_command(args, k), env=env, capture_output=True, text=True)
     if done.returncode != 0:
         raise RuntimeError(f"xgx train with {k} processes failed:\n{done.stderr[-3000:]}")
     with (run_dir / "curve.csv").open() as f:

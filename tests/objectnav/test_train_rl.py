@@ -6,9 +6,7 @@ from __future__ import annotations
 import json
 import os
 import signal
-import socket
 import subprocess
-import sys
 import time
 from pathlib import Path
 
@@ -18,6 +16,7 @@ import torch
 from xgx.algo.distributed import Distributed
 from xgx.algo.storage import RolloutStorage
 from xgx.train import TrainConfig, actor_lr_at, main
+from xgx.train_bench import xgx_command
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -40,20 +39,9 @@ def tiny_args(dataset: str, run_dir: Path, num_envs: int, frames: int = 48) -> l
     ]  # fmt: skip
 
 
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
 def run_xgx(args: list[str], nproc: int = 1, **kw: object) -> subprocess.CompletedProcess[str]:
     env = {**os.environ, "MUJOCO_GL": "egl", "OMP_NUM_THREADS": "1"}
-    if nproc == 1:
-        cmd = [sys.executable, "-m", "xgx.cli", "train", *args]
-    else:
-        torchrun = str(Path(sys.executable).with_name("torchrun"))
-        cmd = [torchrun, f"--nproc_per_node={nproc}", f"--master_port={free_port()}",
-               "-m", "xgx.cli", "train", *args]  # fmt: skip
+    cmd = xgx_command(["train", *args], nproc)
     return subprocess.run(cmd, env=env, capture_output=True, text=True, cwd=ROOT, **kw)  # type: ignore[call-overload]
 
 
@@ -86,7 +74,7 @@ def test_sigkill_then_resume_continues_the_step_count_and_curve(
     args[args.index("--record-digests")] = "--ckpt-every=2"
     env = {**os.environ, "MUJOCO_GL": "egl"}
     proc = subprocess.Popen(
-        [sys.executable, "-m", "xgx.cli", "train", *args], env=env, cwd=ROOT,
+        xgx_command(["train", *args]), env=env, cwd=ROOT,
         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
     )  # fmt: skip
     deadline = time.time() + 120

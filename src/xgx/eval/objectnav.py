@@ -10,7 +10,6 @@ the dataset with its sha256, the seed, the agent and its options). `--json` prin
 
 from __future__ import annotations
 
-import hashlib
 import inspect
 import json
 import sys
@@ -27,6 +26,7 @@ from xgx.agents.shortest_path import oracle_poses
 from xgx.envs.objectnav import dataset as ds
 from xgx.envs.objectnav.env import ObjectNavEnv
 from xgx.eval import failures, metrics
+from xgx.utils.hashing import file_sha256
 
 SUMMARY_KEYS = (
     "success",
@@ -139,10 +139,6 @@ def summarize(records: list[dict[str, Any]]) -> dict[str, Any]:
     return out
 
 
-def sha256(path: str) -> str:
-    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
-
-
 def main(argv: list[str]) -> int:
     cfg = tyro.cli(EvalConfig, args=argv)
     dataset_path = cfg.dataset or str(ds.default_split(cfg.split))
@@ -183,7 +179,7 @@ def main(argv: list[str]) -> int:
             "agent": cfg.agent,
             "agent_options": options,
             "dataset": dataset_path,
-            "dataset_sha256": sha256(dataset_path),
+            "dataset_sha256": file_sha256(dataset_path),
             "split": cfg.split if cfg.dataset is None else None,
             "seed": cfg.seed,
             "camera": cfg.camera,

@@ -43,10 +43,10 @@ from xgx.perception.segmenter import (
     GroundTruthSegmenter,
     LearnedSegmenter,
     Segmenter,
-    file_sha256,
     load_checkpoint,
 )
 from xgx.perception.train import evaluate_frames
+from xgx.utils.hashing import file_sha256
 
 PALETTE = np.array(
     [

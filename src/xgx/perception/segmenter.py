@@ -11,7 +11,6 @@ here (`LearnedSegmenter`), or an external detector (`xgx.perception.external`).
 
 from __future__ import annotations
 
-import hashlib
 from pathlib import Path
 from typing import Any
 
@@ -142,10 +141,6 @@ def load_checkpoint(path: str | Path) -> dict[str, Any]:
 def model_config(config: dict[str, Any]) -> ModelConfig:
     m = config["model"]
     return ModelConfig(widths=tuple(int(w) for w in m["widths"]), groups=int(m["groups"]))
-
-
-def file_sha256(path: str | Path) -> str:
-    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
 def export_model(checkpoint: str | Path, out: str | Path) -> Path:
