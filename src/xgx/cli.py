@@ -20,6 +20,7 @@ COMMANDS: dict[tuple[str, ...], tuple[str, str, str]] = {
     ("dataset", "make"): ("xgx.envs.objectnav.dataset", "make_main", "write ObjectNav episodes"),
     ("dataset", "validate"): ("xgx.envs.objectnav.dataset", "validate_main", "check episodes"),
     ("objectnav", "view"): ("xgx.envs.objectnav.view", "main", "PNG / MP4 of an ObjectNav episode"),
+    ("objectnav", "replay"): ("xgx.eval.viewer", "main", "PNG / MP4 of an evaluated episode"),
     ("eval",): ("xgx.eval.objectnav", "main", "evaluate an agent on ObjectNav (JSONL + summary)"),
     ("bench", "env"): ("xgx.envs.objectnav.bench", "main", "ObjectNav env and renderer throughput"),
     ("segmenter", "train"): ("xgx.perception.train", "main", "train the RGB-D segmenter"),

@@ -26,6 +26,7 @@ from xgx.agents.shortest_path import oracle_poses
 from xgx.envs.objectnav import dataset as ds
 from xgx.envs.objectnav.env import ObjectNavEnv
 from xgx.eval import failures, metrics
+from xgx.eval.trace import Tracer, episode_facts
 from xgx.utils.hashing import file_sha256
 
 SUMMARY_KEYS = (
@@ -66,6 +67,9 @@ class EvalConfig:
     """print the summary as JSON on stdout"""
     progress: bool = True
     """show a progress bar on stderr"""
+    trace: bool = False
+    """keep each episode's per-step trace in episodes.jsonl (poses, actions, phases, the
+    explorer's action distribution), for `xgx objectnav replay`"""
 
 
 def parse_options(items: list[str]) -> dict[str, Any]:
@@ -89,18 +93,32 @@ def oracle_coverage(env: ObjectNavEnv) -> float:
     return env.coverage_of(poses)
 
 
-def run_episode(env: ObjectNavEnv, agent: Agent, index: int) -> dict[str, Any]:
-    """One episode; returns the env's end-of-episode metrics plus oracle coverage and SCov."""
+def run_episode(
+    env: ObjectNavEnv, agent: Agent, index: int, keep_trace: bool = False
+) -> dict[str, Any]:
+    """One episode; returns the env's end-of-episode metrics, the agent's episode info, the
+    trace facts (`xgx.eval.trace`), oracle coverage and SCov, and with `keep_trace` the
+    per-step trace itself (`record["trace"]`, what the episode viewer replays)."""
     obs, _ = env.reset(options={"episode_index": index})
     agent.reset()
+    tracer = Tracer()
+    tracer.observe(env, obs)
     while True:
-        obs, _, terminated, truncated, info = env.step(agent.act(obs))
+        action = agent.act(obs)
+        tracer.acted(agent, action)
+        obs, _, terminated, truncated, info = env.step(action)
+        tracer.observe(env, obs)
         if terminated or truncated:
             break
     record = dict(info["metrics"])
+    record["episode_index"] = index
     episode_info = getattr(agent, "episode_info", None)  # e.g. the composite agent's phases
     if episode_info is not None:
         record.update(episode_info())
+    assert env.scene is not None and env.episode is not None
+    record.update(episode_facts(tracer.trace, env.scene.house, env.episode.object_category))
+    if keep_trace:
+        record["trace"] = tracer.trace.to_json()
     record["oracle_coverage"] = oracle_coverage(env)
     record["scov"] = metrics.scov_term(
         bool(record["success"]), record["coverage"], record["oracle_coverage"]
@@ -113,10 +131,11 @@ def evaluate(
     agent: Agent,
     indices: list[int],
     on_episode: Callable[[dict[str, Any]], object] | None = None,
+    keep_trace: bool = False,
 ) -> list[dict[str, Any]]:
     records = []
     for i in indices:
-        record = run_episode(env, agent, i)
+        record = run_episode(env, agent, i, keep_trace)
         records.append(record)
         if on_episode is not None:
             on_episode(record)
@@ -166,10 +185,10 @@ def main(argv: list[str]) -> int:
                     jsonl.write(json.dumps(record) + "\n")
                     bar.advance(task)
 
-                records = evaluate(env, agent, list(range(n)), log)
+                records = evaluate(env, agent, list(range(n)), log, cfg.trace)
         else:
             records = evaluate(
-                env, agent, list(range(n)), lambda r: jsonl.write(json.dumps(r) + "\n")
+                env, agent, list(range(n)), lambda r: jsonl.write(json.dumps(r) + "\n"), cfg.trace
             )
     seconds = time.perf_counter() - t0
     summary = summarize(records)
