@@ -6,6 +6,7 @@ from __future__ import annotations
 import shutil
 from pathlib import Path
 
+import numpy as np
 import pytest
 import torch
 
@@ -108,6 +109,33 @@ def test_the_checkpoint_drives_an_agent(small_dataset: str, demos_dir: str, tmp_
         assert 1 <= record["num_steps"] <= 40
         if exploit:
             assert "exploit_steps" in record
+    # the switch can see the goal through a segmenter instead of the simulator's labels
+    agent = make_agent(
+        "policy", env, checkpoint=ckpt, exploit=True, segmenter="test_il:everything_is_the_goal"
+    )
+    assert isinstance(agent.segmenter, EverythingIsTheGoal)
+    EverythingIsTheGoal.goal = env.episodes[0].category_id
+    record = run_episode(env, agent, 0)
+    assert record["perceived_goal_seen"] is True and agent.segmenter.calls == record["num_steps"]
+    with pytest.raises(ValueError, match="needs exploit=true"):
+        make_agent("policy", env, checkpoint=ckpt, segmenter="test_il:everything_is_the_goal")
+
+
+class EverythingIsTheGoal:
+    """A segmenter that labels every pixel with the episode's goal category."""
+
+    goal = 0
+
+    def __init__(self) -> None:
+        self.calls = 0
+
+    def predict(self, rgb: np.ndarray, depth: np.ndarray) -> np.ndarray:
+        self.calls += 1
+        return np.full(rgb.shape[:2], EverythingIsTheGoal.goal, np.int32)
+
+
+def everything_is_the_goal() -> EverythingIsTheGoal:
+    return EverythingIsTheGoal()
 
 
 def test_explorer_without_stop_never_stops() -> None:

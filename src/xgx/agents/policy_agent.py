@@ -109,12 +109,18 @@ def policy_agent(
     policy: RecurrentActorCritic | None = None,
     explorer_stop: bool = True,
     threads: int = 1,
+    segmenter: str | None = None,
+    threshold: float = 0.5,
+    min_component_pixels: int = 0,
 ) -> PolicyExplorer | CompositeAgent:
     """`--agent policy`: options `checkpoint` (path), `exploit` (decomposition at inference),
     `deterministic` (argmax), `seed` (sampling), `delta_m` (the switch distance),
     `explorer_stop` (false: with the exploit module, only it may call STOP; the frontier
     expert's demonstrations stop that way), `threads` (torch CPU threads: one step of one
-    environment gains nothing from more, and several evaluations side by side lose a lot)."""
+    environment gains nothing from more, and several evaluations side by side lose a lot),
+    `segmenter` (with `exploit`: the switch and the exploit module see the goal through this
+    learned segmenter checkpoint, or an external `module:factory`, instead of the simulator's
+    labels; `threshold` and `min_component_pixels` as `xgx segmenter eval`)."""
     if policy is None:  # the `xgx eval` path; a trainer passing its policy keeps its threads
         torch.set_num_threads(int(threads))
         if checkpoint is None:
@@ -124,7 +130,21 @@ def policy_agent(
         policy, deterministic=deterministic, seed=seed, allow_stop=explorer_stop or not exploit
     )
     if not exploit:
+        if segmenter is not None:
+            raise ValueError(
+                "--agent policy: segmenter= needs exploit=true (only the switch sees it)"
+            )
         return explorer
+    goal_source = None
+    if segmenter is not None:
+        from xgx.perception.external import load_segmenter
+
+        goal_source = load_segmenter(segmenter, threshold, min_component_pixels)
     return CompositeAgent(
-        explorer, camera_of(env), SwitchConfig(delta_m=delta_m), ExploitConfig(), tilt=tilt_of(env)
+        explorer,
+        camera_of(env),
+        SwitchConfig(delta_m=delta_m),
+        ExploitConfig(),
+        segmenter=goal_source,
+        tilt=tilt_of(env),
     )

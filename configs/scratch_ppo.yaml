@@ -1,0 +1,26 @@
+# RL from scratch (the benchmark's "DD-PPO, RL only" row, issue 8): a fresh cpu-preset policy,
+# plain PPO on the sparse success reward, the same 512k-frame budget and rollout shape as the
+# fine-tuning runs (configs/finetune_*.yaml). No critic warm-up (there is no actor worth
+# protecting), DD-PPO's learning rate and entropy bonus. One process; with
+# `torchrun --nproc_per_node K` the same file trains DD-PPO on K processes.
+mode: ppo
+preset: cpu
+split: train
+camera: "128"
+num_envs: 8
+vector: sync
+rollout_steps: 64
+total_frames: 512000
+actor_lr: 2.5e-4
+critic_warmup_updates: 0
+actor_ramp_updates: 1
+ckpt_every: 10
+run_dir: runs/train/scratch
+threads: 1
+ppo:
+  epochs: 2
+  num_minibatches: 2
+  lr: 2.5e-4
+  clip: 0.2
+  entropy_coef: 0.01
+  max_grad_norm: 0.5
