@@ -1,14 +1,19 @@
 #!/usr/bin/env bash
 # Issue 6: from the same IL checkpoint and frame budget, (a) PPO fine-tuning, (b) (a) + the exploit
-# module at inference, (c) XGX fine-tuning; each evaluated on the same validation episodes.
-# The two trainings run side by side (one core each). Every step resumes.
+# module at inference, (c) XGX fine-tuning; each evaluated on the same validation episodes, beside
+# the IL start point with and without the exploit module.
+# The two trainings run side by side (one core each). Every training resumes; every evaluation
+# whose JSON exists is skipped.
 set -euo pipefail
 export MUJOCO_GL=egl
 XGX=.venv/bin/xgx
-EPISODES=${EPISODES:-300}
-FRAMES=${FRAMES:-120000}
+EPISODES=${EPISODES:-400}
+FRAMES=${FRAMES:-512000}
+IL=${IL:-runs/il/cpu_frontier_all/latest.pt}
+DATASET=data/objectnav/val_g6_100x4.json.gz
 OUT=results/objectnav/finetune
 mkdir -p "$OUT"
+[ -f "$DATASET" ] || $XGX dataset make --split val --houses 100 --episodes-per-house 4 --out "$DATASET"
 resume() { [ -f "$1/latest.pt" ] && echo --resume; true; }
 $XGX train --config configs/finetune_ppo.yaml --total-frames "$FRAMES" $(resume runs/train/ppo) \
   > runs/train_ppo.json 2> runs/train_ppo.log &
@@ -18,12 +23,18 @@ wait
 cp runs/train/ppo/curve.csv "$OUT/curve_ppo.csv"
 cp runs/train/xgx/curve.csv "$OUT/curve_xgx.csv"
 ev() {  # name checkpoint exploit
-  $XGX eval --agent policy --agent-option checkpoint=$2 exploit=$3 --split val --episodes "$EPISODES" \
-    --camera 128 --no-progress --out-dir runs/eval/finetune_$1 --json > "$OUT/eval_$1.json"
+  [ -s "$OUT/eval_$1.json" ] && return 0
+  $XGX eval --agent policy --agent-option checkpoint=$2 exploit=$3 --dataset "$DATASET" \
+    --episodes "$EPISODES" --camera 128 --no-progress --out-dir runs/eval/finetune_$1 --json --trace \
+    > "$OUT/eval_$1.json.tmp" && mv "$OUT/eval_$1.json.tmp" "$OUT/eval_$1.json"
 }
-ev a_ppo runs/train/ppo/latest.pt false &
+ev c_xgx runs/train/xgx/latest.pt true &
 ev b_ppo_exploit runs/train/ppo/latest.pt true &
 wait
-ev c_xgx runs/train/xgx/latest.pt true
-# the start point (IL + exploit module) is results/objectnav/il/eval_exploit_true.json
+ev il_exploit "$IL" true &
+ev a_ppo runs/train/ppo/latest.pt false &
+wait
+ev il_alone "$IL" false
+# XGX's per-episode records with their traces: the failure analysis and `xgx objectnav replay`
+gzip -c runs/eval/finetune_c_xgx/episodes.jsonl > "$OUT/episodes_c_xgx.jsonl.gz"
 .venv/bin/python benchmarks/finetune_report.py "$OUT"

@@ -1,18 +1,21 @@
 # RL fine-tuning from the IL checkpoint, plain PPO (issue 6): configs/finetune_xgx.yaml but
-# for the mode and the run folder. One process, envs in-process (1 core).
+# for the mode and the run folder.
+# One process, envs in-process (1 core); 8 envs x 64 steps = 512 frames per update.
+# PIRLNav schedule: the actor is frozen for the first 60 updates (~31k frames) while the critic
+# head learns, then its learning rate ramps to actor_lr over 60 updates.
 mode: ppo
-il_checkpoint: runs/il/cpu_frontier/latest.pt
+il_checkpoint: runs/il/cpu_frontier_all/latest.pt
 split: train
 camera: "128"
-num_envs: 4
+num_envs: 8
 vector: sync
 rollout_steps: 64
-total_frames: 120000
-actor_lr: 5.0e-5
-critic_warmup_updates: 8
-actor_ramp_updates: 16
+total_frames: 512000
+actor_lr: 2.5e-5
+critic_warmup_updates: 60
+actor_ramp_updates: 60
 delta_m: 2.5
-ckpt_every: 20
+ckpt_every: 10
 run_dir: runs/train/ppo
 threads: 1
 ppo:

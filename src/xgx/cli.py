@@ -22,6 +22,7 @@ COMMANDS: dict[tuple[str, ...], tuple[str, str, str]] = {
     ("objectnav", "view"): ("xgx.envs.objectnav.view", "main", "PNG / MP4 of an ObjectNav episode"),
     ("objectnav", "replay"): ("xgx.eval.viewer", "main", "PNG / MP4 of an evaluated episode"),
     ("eval",): ("xgx.eval.objectnav", "main", "evaluate an agent on ObjectNav (JSONL + summary)"),
+    ("benchmark", "objectnav"): ("xgx.benchmark", "main", "the paper's tables on ObjectNav"),
     ("bench", "env"): ("xgx.envs.objectnav.bench", "main", "ObjectNav env and renderer throughput"),
     ("segmenter", "train"): ("xgx.perception.train", "main", "train the RGB-D segmenter"),
     ("segmenter", "eval"): ("xgx.perception.evaluate", "main", "segmenter IoU + last-mile effect"),

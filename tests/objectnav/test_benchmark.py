@@ -1,0 +1,103 @@
+"""`xgx benchmark objectnav`: what it runs on a partly done tree, and the report it writes."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from xgx import benchmark
+
+
+def _summary(success: float, n: int = 4) -> dict[str, Any]:
+    out: dict[str, Any] = {"episodes": n, "command": "xgx eval ..."}
+    for k in ("success", "spl", "soft_spl", "coverage", "scov"):
+        out[k] = success if k == "success" else success / 2
+        out[f"{k}_ci95"] = [max(0.0, out[k] - 0.1), min(1.0, out[k] + 0.1)]
+    return out
+
+
+def test_runs_only_what_is_missing_and_resumes(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.chdir(tmp_path)
+    stages = benchmark.training_stages()
+    for s in stages:
+        if s.name != "IL -> RL (XGX)":
+            Path(s.output).parent.mkdir(parents=True, exist_ok=True)
+            Path(s.output).write_text("{}")
+    Path("runs/train/xgx").mkdir(parents=True)
+    Path("runs/train/xgx/latest.pt").write_text("")  # an interrupted run
+    for m in benchmark.methods():
+        if m.key != "frontier":
+            Path(m.result).parent.mkdir(parents=True, exist_ok=True)
+            Path(m.result).write_text(json.dumps(_summary(0.5)))
+    calls: list[tuple[str, ...]] = []
+
+    def fake_run(argv: tuple[str, ...], log: Path) -> None:
+        calls.append(argv)
+        if argv[0] == "eval":
+            out = Path(argv[argv.index("--out-dir") + 1])
+            out.mkdir(parents=True)
+            (out / "summary.json").write_text(json.dumps(_summary(0.7)))
+
+    monkeypatch.setattr(benchmark, "run_stage", fake_run)
+    benchmark.run_all(benchmark.BenchmarkConfig(episodes=7, progress=False))
+    assert calls[0] == ("train", "--config", "configs/finetune_xgx.yaml", "--resume")
+    assert calls[1][:3] == ("eval", "--agent", "frontier") and "7" in calls[1]
+    assert "--trace" in calls[1] and len(calls) == 2
+    frontier = next(m for m in benchmark.methods() if m.key == "frontier")
+    assert json.loads(Path(frontier.result).read_text())["success"] == 0.7
+
+
+def test_report_fills_the_tables_and_marks_missing_rows(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.chdir(tmp_path)
+    by_key = {m.key: m for m in benchmark.methods()}
+    for key, success in (("xgx", 0.75), ("il_rl", 0.5)):
+        m = by_key[key]
+        Path(m.result).parent.mkdir(parents=True, exist_ok=True)
+        Path(m.result).write_text(json.dumps(_summary(success)))
+        Path(m.out_dir).mkdir(parents=True)
+        records = [
+            {"success": 1.0, "num_steps": 30},
+            {"success": 0.0, "num_steps": 500, "called_stop": False, "gt_goal_seen": False},
+        ]
+        Path(m.out_dir, "episodes.jsonl").write_text("".join(json.dumps(r) + "\n" for r in records))
+    report = benchmark.write_report(benchmark.BenchmarkConfig(out_dir="bench", progress=False))
+    md = Path("bench/benchmark.md").read_text()
+    assert "| XGX (decomposition + guidance) | ground truth | " in md
+    assert "75.0 [65.0, 85.0]" in md  # success in percent with its interval
+    assert "| RL only (PPO from scratch) | ground truth | 512k RL frames | - |" in md
+    assert report["methods"]["xgx"]["failures"] == {"timeout": 1}
+    assert "| timeout | 1 | 1 |" in md
+    assert Path("bench/bars.png").stat().st_size > 0
+    assert Path("bench/failures.png").stat().st_size > 0
+
+
+def test_only_evaluates_the_named_methods(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.chdir(tmp_path)
+    calls: list[tuple[str, ...]] = []
+
+    def fake_run(argv: tuple[str, ...], log: Path) -> None:
+        calls.append(argv)
+        out = Path(argv[argv.index("--out-dir") + 1])
+        out.mkdir(parents=True)
+        (out / "summary.json").write_text(json.dumps(_summary(0.7)))
+
+    monkeypatch.setattr(benchmark, "run_stage", fake_run)
+    benchmark.run_all(benchmark.BenchmarkConfig(only=["frontier"], progress=False))
+    assert [c[:3] for c in calls] == [("eval", "--agent", "frontier")]
+
+
+def test_replays_pick_a_success_then_one_failure_per_class() -> None:
+    records = [
+        {"success": 0.0, "num_steps": 500, "called_stop": False, "gt_goal_seen": False},
+        {"success": 1.0},
+        {"success": 0.0, "num_steps": 3, "called_stop": True},
+        {"success": 0.0, "num_steps": 500, "called_stop": False, "gt_goal_seen": False},
+    ]
+    assert benchmark.pick_replays(records, 3) == [1, 0, 2]
