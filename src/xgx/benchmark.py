@@ -340,41 +340,38 @@ def write_report(cfg: BenchmarkConfig) -> dict[str, Any]:
         vals = [str(s["episodes"])] + [_ci(s, c) for c in cols[1:]]
         return f"| {m.label} | {m.perception} | {m.frames} | " + " | ".join(vals) + " |"
 
+    def table(title: str, keys: tuple[str, ...], cols: tuple[str, ...], names: str) -> list[str]:
+        head = f"| method | goal perception | training | episodes | {names} |"
+        return ["", f"## {title}", "", head, "|---" * (4 + len(cols) - 1) + "|"] + [
+            row(k, cols) for k in keys
+        ]
+
     main_cols = ("episodes", "success", "spl", "soft_spl")
-    head = "| method | goal perception | training | episodes | Success | SPL | soft SPL |"
     lines = [
         "# ObjectNav benchmark (procedural MuJoCo houses)",
         "",
         "Command: `xgx benchmark objectnav` (resumable; `benchmarks/benchmark.sh`). All numbers",
         f"on the same validation episodes (`{VAL}`, 100 unseen houses), 128x128 RGB-D;",
         "percentages with 95% intervals (Wilson for success, normal for the others).",
-        "",
-        "## Table 1: methods (paper Table 1)",
-        "",
-        head,
-        "|---|---|---|---|---|---|---|",
     ]
-    for k in ("rl_scratch", "il", "il_rl", "frontier", "xgx_seg", "xgx"):
-        lines.append(row(k, main_cols))
-    lines += [
-        "",
-        "## Table 2: decomposition and guidance (paper Table 2)",
-        "",
-        head,
-        "|---|---|---|---|---|---|---|",
-    ]
-    for k in ("il_rl", "il_decomp", "il_rl_decomp_seg", "xgx_seg", "il_rl_decomp", "xgx"):
-        lines.append(row(k, main_cols))
-    cov_cols = ("episodes", "success", "coverage", "scov")
-    lines += [
-        "",
-        "## Table 3: exploration (paper Table 3)",
-        "",
-        "| method | goal perception | training | episodes | Success | %Cov | SCov |",
-        "|---|---|---|---|---|---|---|",
-    ]
-    for k in ("il_rl", "il_rl_decomp", "xgx", "frontier"):
-        lines.append(row(k, cov_cols))
+    lines += table(
+        "Table 1: methods (paper Table 1)",
+        ("rl_scratch", "il", "il_rl", "frontier", "xgx_seg", "xgx"),
+        main_cols,
+        "Success | SPL | soft SPL",
+    )
+    lines += table(
+        "Table 2: decomposition and guidance (paper Table 2)",
+        ("il_rl", "il_decomp", "il_rl_decomp_seg", "xgx_seg", "il_rl_decomp", "xgx"),
+        main_cols,
+        "Success | SPL | soft SPL",
+    )
+    lines += table(
+        "Table 3: exploration (paper Table 3)",
+        ("il_rl", "il_rl_decomp", "xgx", "frontier"),
+        ("episodes", "success", "coverage", "scov"),
+        "Success | %Cov | SCov",
+    )
     records = {k: read_records(by_key[k].out_dir, cfg.episodes) for k in res}
     lines += [
         "",
