@@ -13,6 +13,7 @@ import sys
 from pathlib import Path
 
 ROWS = [
+    ("il_alone", "IL alone (start point)"),
     ("il_exploit", "IL + exploit module at inference (start point)"),
     ("a_ppo", "(a) IL -> RL with PPO"),
     ("b_ppo_exploit", "(b) (a) + exploit module at inference (decomposition)"),
@@ -37,8 +38,6 @@ def main(folder: str) -> None:
     ]
     for name, label in ROWS:
         path = out / f"eval_{name}.json"
-        if name == "il_exploit":  # the start point, evaluated by benchmarks/il.sh
-            path = out.parent / "il" / "eval_exploit_true.json"
         if not path.exists():
             continue
         s = json.loads(path.read_text())
@@ -60,10 +59,10 @@ def main(folder: str) -> None:
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
 
-        fig, axes = plt.subplots(1, 3, figsize=(15, 4))
+        fig, axes = plt.subplots(1, 4, figsize=(19, 4))
         for mode, rows in curves.items():
             frames = [float(r["frames"]) / 1e3 for r in rows]
-            keys = ("episode_success", "episode_spl", "teacher_fraction")
+            keys = ("episode_success", "episode_spl", "teacher_fraction", "entropy")
             for ax, key in zip(axes, keys, strict=True):
                 values = [
                     float(r[key]) if r[key] not in ("", "nan") else float("nan") for r in rows
@@ -75,7 +74,8 @@ def main(folder: str) -> None:
                     for i in range(len(values))
                 ]
                 ax.plot(frames, smooth, label=mode)
-                ax.set_title(key + " (training episodes, running mean of 10 updates)", fontsize=9)
+                what = "per update" if key == "entropy" else "training episodes"
+                ax.set_title(f"{key} ({what}, running mean of 10 updates)", fontsize=9)
         for ax in axes:
             ax.set_xlabel("frames (thousands)")
             ax.grid(alpha=0.3)
