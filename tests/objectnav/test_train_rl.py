@@ -8,6 +8,7 @@ import os
 import signal
 import subprocess
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
@@ -168,5 +169,11 @@ def test_yaml_config_gives_defaults_and_flags_override(tmp_path: Path) -> None:
     cfg_file.write_text("mood: ppo\n")
     with pytest.raises(SystemExit, match="mood"):
         load_config(["--config", str(cfg_file)])
-    for name in ("finetune_xgx", "finetune_ppo"):  # the committed configs parse
-        assert load_config(["--config", str(ROOT / "configs" / f"{name}.yaml")]).num_envs == 4
+    # the committed configs parse; the two fine-tuning runs differ only in mode and folder
+    xgx, ppo, scratch = (
+        load_config(["--config", str(ROOT / "configs" / f"{name}.yaml")])
+        for name in ("finetune_xgx", "finetune_ppo", "scratch_ppo")
+    )
+    assert (xgx.mode, ppo.mode, scratch.mode) == ("xgx", "ppo", "ppo")
+    assert replace(ppo, mode="xgx", run_dir=xgx.run_dir) == xgx
+    assert scratch.il_checkpoint is None and scratch.total_frames == xgx.total_frames
