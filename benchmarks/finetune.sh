@@ -8,7 +8,7 @@ set -euo pipefail
 export MUJOCO_GL=egl
 XGX=.venv/bin/xgx
 EPISODES=${EPISODES:-400}
-FRAMES=${FRAMES:-512000}
+FRAMES=${FRAMES:-384000}
 IL=${IL:-runs/il/cpu_frontier_all/latest.pt}
 DATASET=data/objectnav/val_g6_100x4.json.gz
 OUT=results/objectnav/finetune

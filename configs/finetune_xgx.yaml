@@ -10,7 +10,7 @@ camera: "128"
 num_envs: 8
 vector: sync
 rollout_steps: 64
-total_frames: 512000
+total_frames: 384000
 actor_lr: 2.5e-5
 critic_warmup_updates: 60
 actor_ramp_updates: 60

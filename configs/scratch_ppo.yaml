@@ -1,5 +1,5 @@
 # RL from scratch (the benchmark's "DD-PPO, RL only" row, issue 8): a fresh cpu-preset policy,
-# plain PPO on the sparse success reward, the same 512k-frame budget and rollout shape as the
+# plain PPO on the sparse success reward, the same 384k-frame budget and rollout shape as the
 # fine-tuning runs (configs/finetune_*.yaml). No critic warm-up (there is no actor worth
 # protecting), DD-PPO's learning rate and entropy bonus. One process; with
 # `torchrun --nproc_per_node K` the same file trains DD-PPO on K processes.
@@ -10,7 +10,7 @@ camera: "128"
 num_envs: 8
 vector: sync
 rollout_steps: 64
-total_frames: 512000
+total_frames: 384000
 actor_lr: 2.5e-4
 critic_warmup_updates: 0
 actor_ramp_updates: 1

@@ -128,7 +128,7 @@ def _policy(ckpt: str, exploit: bool, segmenter: str | None = None) -> tuple[str
 def methods() -> list[Method]:
     bench = "results/objectnav/benchmark"
     ppo, xgx, scratch = (f"runs/train/{k}/latest.pt" for k in ("ppo", "xgx", "scratch"))
-    rl = "512k RL frames"
+    rl = "384k RL frames"
     il = "IL: 2,019 demonstrations (~250k frames)"
     return [
         Method(
