@@ -38,3 +38,4 @@ ev il_alone "$IL" false
 # XGX's per-episode records with their traces: the failure analysis and `xgx objectnav replay`
 gzip -c runs/eval/finetune_c_xgx/episodes.jsonl > "$OUT/episodes_c_xgx.jsonl.gz"
 .venv/bin/python benchmarks/finetune_report.py "$OUT"
+.venv/bin/python benchmarks/finetune_analysis.py "$OUT"
