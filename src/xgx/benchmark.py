@@ -249,9 +249,14 @@ def eval_argv(m: Method, episodes: int) -> tuple[str, ...]:
     )
 
 
+def _slug(name: str) -> str:
+    """A file name for a stage: 'IL -> RL (PPO)' -> 'il_rl_ppo'."""
+    return "_".join("".join(c if c.isalnum() else " " for c in name.lower()).split())
+
+
 def run_all(cfg: BenchmarkConfig) -> None:
-    logs = Path("runs/benchmark")
-    todo: list[tuple[str, tuple[str, ...], Path | None]] = []
+    """Run the missing stages, then the missing evaluations (see the module docstring)."""
+    todo: list[tuple[str, tuple[str, ...], Method | None]] = []
     for s in training_stages():
         if not cfg.only and not Path(s.output).exists():
             argv = s.argv + (("--resume",) if s.resume_if and Path(s.resume_if).exists() else ())
@@ -259,23 +264,16 @@ def run_all(cfg: BenchmarkConfig) -> None:
     for m in methods():
         wanted = m.key in cfg.only if cfg.only else m.key not in cfg.skip
         if wanted and not Path(m.result).exists():
-            todo.append((f"eval {m.key}", eval_argv(m, cfg.episodes), Path(m.result)))
-    for k, (name, argv, result) in enumerate(todo):
+            todo.append((f"eval {m.key}", eval_argv(m, cfg.episodes), m))
+    for k, (name, argv, method) in enumerate(todo):
         t0 = time.perf_counter()
         if cfg.progress:
             sys.stderr.write(f"[{k + 1}/{len(todo)}] {name}: xgx {' '.join(argv)}\n")
-        log = logs / (name.replace(" ", "_").replace(">", "").replace("(", "").replace(")", ""))
-        log = log.with_suffix(".log")
-        if result is None:
-            run_stage(argv, log)
-        else:
-            tmp = log.with_suffix(".json")
-            run_stage(argv, tmp.with_suffix(".stderr.log"))
-            summary = json.loads(
-                Path(argv[argv.index("--out-dir") + 1], "summary.json").read_text()
-            )
-            result.parent.mkdir(parents=True, exist_ok=True)
-            result.write_text(json.dumps(summary) + "\n")
+        run_stage(argv, Path("runs/benchmark") / f"{_slug(name)}.log")
+        if method is not None:  # the evaluation's summary is the row
+            summary = Path(method.out_dir, "summary.json").read_text()
+            Path(method.result).parent.mkdir(parents=True, exist_ok=True)
+            Path(method.result).write_text(json.dumps(json.loads(summary)) + "\n")
         if cfg.progress:
             sys.stderr.write(f"      done in {time.perf_counter() - t0:.0f} s\n")
 
