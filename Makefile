@@ -9,7 +9,7 @@ SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 export MUJOCO_GL ?= egl
 export PYOPENGL_PLATFORM ?= egl
 
-.PHONY: demo test test-slow lint types bench bench-minigrid bench-objectnav bench-exploit system-deps venv clean
+.PHONY: demo demo-minigrid test test-slow lint types bench bench-minigrid bench-objectnav bench-exploit system-deps venv clean
 
 system-deps:
 	@missing=""; for p in $(APT_PACKAGES); do dpkg -s $$p >/dev/null 2>&1 || missing="$$missing $$p"; done; \
@@ -28,7 +28,17 @@ $(STAMP): pyproject.toml
 
 venv: $(STAMP)
 
+# the shipped XGX agent (results/objectnav/xgx_cpu.pt, trained by benchmarks/finetune.sh) on 5
+# validation episodes: metrics, then the first episode as a PNG + MP4 (runs/demo/objectnav/)
+DEMO_CKPT := results/objectnav/xgx_cpu.pt
 demo: $(STAMP)
+	$(BIN)/xgx eval --agent policy --agent-option checkpoint=$(DEMO_CKPT) exploit=true \
+	  --split val --episodes 5 --camera 128 --trace --out-dir runs/demo/objectnav
+	$(BIN)/xgx objectnav replay --records runs/demo/objectnav/episodes.jsonl --episode 0 --video \
+	  --out runs/demo/objectnav/episode_0
+
+# PPO vs XGX on MiniGrid Empty-16x16, 2 seeds each, about a minute
+demo-minigrid: $(STAMP)
 	$(BIN)/xgx minigrid --env empty --algo ppo xgx --seeds 0 1 --frames 60000 --jobs 2 --overwrite --out-dir runs/demo
 
 lint: $(STAMP)

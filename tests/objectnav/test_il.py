@@ -109,6 +109,16 @@ def test_the_checkpoint_drives_an_agent(small_dataset: str, demos_dir: str, tmp_
         assert 1 <= record["num_steps"] <= 40
         if exploit:
             assert "exploit_steps" in record
+    # the exported (shipped) policy acts exactly as the checkpoint it came from
+    from xgx.agents.policy_agent import export_policy
+
+    slim = export_policy(ckpt, tmp_path / "slim.pt")
+    assert slim.stat().st_size < Path(ckpt).stat().st_size
+    a = run_episode(env, make_agent("policy", env, checkpoint=ckpt, seed=5), 0, keep_trace=True)
+    b = run_episode(env, make_agent("policy", env, checkpoint=str(slim), seed=5), 0, True)
+    assert (
+        a["trace"]["action"] == b["trace"]["action"] and a["trace"]["probs"] == b["trace"]["probs"]
+    )
     # the switch can see the goal through a segmenter instead of the simulator's labels
     agent = make_agent(
         "policy", env, checkpoint=ckpt, exploit=True, segmenter="test_il:everything_is_the_goal"

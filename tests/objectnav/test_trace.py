@@ -95,3 +95,15 @@ def test_replay_re_renders_what_the_agent_saw(small_dataset: str, tmp_path: Path
     assert viewer.main(["--records", str(out / "episodes.jsonl"), "--video"]) == 0
     written = sorted(p.name for p in out.glob("replay_0_*"))
     assert written == ["replay_0_success.mp4", "replay_0_success.png"]
+
+
+def test_summary_intervals_stay_inside_the_metric_range() -> None:
+    from xgx.eval.objectnav import summarize
+
+    records = [
+        {"success": 1.0, "spl": 0.95, "coverage": 0.99, "num_steps": 10},
+        {"success": 0.0, "spl": 0.0, "coverage": 0.98, "num_steps": 500},
+    ]
+    s = summarize(records)
+    assert s["spl_ci95"][0] == 0.0 and s["coverage_ci95"][1] == 1.0
+    assert s["num_steps_ci95"][0] == 0.0 and s["num_steps_ci95"][1] > 500

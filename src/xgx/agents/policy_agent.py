@@ -54,6 +54,23 @@ def load_policy(path: str | Path) -> tuple[RecurrentActorCritic, PolicyConfig]:
     return policy, cfg
 
 
+def export_policy(checkpoint: str | Path, out: str | Path) -> Path:
+    """An IL or RL checkpoint without optimiser state and training curve (a third of the size),
+    for shipping: what `load_policy` needs, plus where it came from (`exported_from`, its
+    sha256, the training config and progress)."""
+    from xgx.utils.hashing import file_sha256
+
+    state = read_checkpoint(Path(checkpoint), required={"model", "policy_config"})
+    keep = ("kind", "version", "policy_config", "model", "train_config", "progress")
+    slim = {k: state[k] for k in keep if k in state}
+    slim["exported_from"] = str(checkpoint)
+    slim["exported_from_sha256"] = file_sha256(checkpoint)
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    torch.save(slim, out)
+    return out
+
+
 class PolicyExplorer:
     """Steps a recurrent policy on one environment (see the module docstring)."""
 

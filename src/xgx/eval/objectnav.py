@@ -72,6 +72,9 @@ class EvalConfig:
     explorer's action distribution), for `xgx objectnav replay`"""
 
 
+UNIT_INTERVAL = ("spl", "soft_spl", "coverage", "scov")
+
+
 def parse_options(items: list[str]) -> dict[str, Any]:
     out: dict[str, Any] = {}
     for item in items:
@@ -143,7 +146,8 @@ def evaluate(
 
 
 def summarize(records: list[dict[str, Any]]) -> dict[str, Any]:
-    """Means and 95% CIs (Wilson for success, normal approximation otherwise)."""
+    """Means and 95% CIs (Wilson for success, normal approximation otherwise, clipped to the
+    metric's range)."""
     out: dict[str, Any] = {"episodes": len(records)}
     for key in SUMMARY_KEYS:
         values = [float(r[key]) for r in records if key in r]
@@ -153,6 +157,9 @@ def summarize(records: list[dict[str, Any]]) -> dict[str, Any]:
             mean, lo, hi = metrics.wilson_ci95(int(sum(values)), len(values))
         else:
             mean, lo, hi = metrics.mean_ci95(values)
+            lo = max(lo, 0.0)  # every metric here is non-negative; fractions are at most 1
+            if key in UNIT_INTERVAL:
+                hi = min(hi, 1.0)
         out[key] = mean
         out[f"{key}_ci95"] = [lo, hi]
     return out

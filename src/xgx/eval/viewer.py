@@ -148,9 +148,9 @@ def summary_figure(
             alpha=0.85,
         )
         ap.set_ylim(0, 1)
-        ap.set_title("explorer's action distribution (ticks: executed action)", fontsize=9, pad=12)
+        ap.set_title("explorer's action distribution (ticks: executed action)", fontsize=9, pad=16)
     else:
-        ap.set_title("executed actions (the agent has no action distribution)", fontsize=9, pad=12)
+        ap.set_title("executed actions (the agent has no action distribution)", fontsize=9, pad=16)
     ap.scatter(
         steps,
         np.full(len(steps), 1.04),
