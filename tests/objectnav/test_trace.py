@@ -102,7 +102,7 @@ def test_summary_intervals_stay_inside_the_metric_range() -> None:
 
     records = [
         {"success": 1.0, "spl": 0.95, "coverage": 0.99, "num_steps": 10},
-        {"success": 0.0, "spl": 0.0, "coverage": 0.98, "num_steps": 500},
+        {"success": 0.0, "spl": 0.0, "coverage": 0.5, "num_steps": 500},
     ]
     s = summarize(records)
     assert s["spl_ci95"][0] == 0.0 and s["coverage_ci95"][1] == 1.0
