@@ -125,11 +125,18 @@ def _policy(ckpt: str, exploit: bool, segmenter: str | None = None) -> tuple[str
     return ("--agent", "policy", "--agent-option", *opts)
 
 
+def rl_frames(run: str) -> str:
+    """The RL budget of runs/train/{run} as trained (its summary), else as configured."""
+    summary = Path("runs/train", run, "summary.json")
+    if summary.exists():
+        return f"{json.loads(summary.read_text())['frames'] / 1000:.0f}k RL frames"
+    return "384k RL frames (configured)"
+
+
 def methods() -> list[Method]:
     bench = "results/objectnav/benchmark"
     ppo, xgx, scratch = (f"runs/train/{k}/latest.pt" for k in ("ppo", "xgx", "scratch"))
-    rl = "384k RL frames"
-    il = "IL: 2,019 demonstrations (~250k frames)"
+    il = "IL: 2,019 demonstrations"
     return [
         Method(
             "rl_scratch",
@@ -137,7 +144,7 @@ def methods() -> list[Method]:
             _policy(scratch, False),
             f"{bench}/eval_rl_scratch.json",
             "runs/eval/bench_rl_scratch",
-            rl,
+            rl_frames("scratch"),
         ),
         Method(
             "il",
@@ -153,7 +160,7 @@ def methods() -> list[Method]:
             _policy(ppo, False),
             str(FINETUNE / "eval_a_ppo.json"),
             "runs/eval/finetune_a_ppo",
-            f"{il} + {rl}",
+            f"{il} + {rl_frames('ppo')}",
         ),
         Method(
             "frontier",
@@ -177,7 +184,7 @@ def methods() -> list[Method]:
             _policy(ppo, True, SEGMENTER),
             f"{bench}/eval_il_rl_decomp_seg.json",
             "runs/eval/bench_il_rl_decomp_seg",
-            f"{il} + {rl}",
+            f"{il} + {rl_frames('ppo')}",
             "learned",
         ),
         Method(
@@ -186,7 +193,7 @@ def methods() -> list[Method]:
             _policy(ppo, True),
             str(FINETUNE / "eval_b_ppo_exploit.json"),
             "runs/eval/finetune_b_ppo_exploit",
-            f"{il} + {rl}",
+            f"{il} + {rl_frames('ppo')}",
         ),
         Method(
             "xgx_seg",
@@ -194,7 +201,7 @@ def methods() -> list[Method]:
             _policy(xgx, True, SEGMENTER),
             f"{bench}/eval_xgx_seg.json",
             "runs/eval/bench_xgx_seg",
-            f"{il} + {rl}",
+            f"{il} + {rl_frames('xgx')}",
             "learned",
         ),
         Method(
@@ -203,7 +210,7 @@ def methods() -> list[Method]:
             _policy(xgx, True),
             str(FINETUNE / "eval_c_xgx.json"),
             "runs/eval/finetune_c_xgx",
-            f"{il} + {rl}",
+            f"{il} + {rl_frames('xgx')}",
         ),
     ]
 
