@@ -128,9 +128,10 @@ def _policy(ckpt: str, exploit: bool, segmenter: str | None = None) -> tuple[str
 def rl_frames(run: str) -> str:
     """The RL budget of runs/train/{run} as trained (its summary), else as configured."""
     summary = Path("runs/train", run, "summary.json")
-    if summary.exists():
-        return f"{json.loads(summary.read_text())['frames'] / 1000:.0f}k RL frames"
-    return "384k RL frames (configured)"
+    frames = json.loads(summary.read_text()).get("frames") if summary.exists() else None
+    if frames is None:
+        return "384k RL frames (configured)"
+    return f"{frames / 1000:.0f}k RL frames"
 
 
 def methods() -> list[Method]:
