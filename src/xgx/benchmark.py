@@ -121,7 +121,9 @@ def training_stages() -> list[Stage]:
 def _policy(ckpt: str, exploit: bool, segmenter: str | None = None) -> tuple[str, ...]:
     opts = [f"checkpoint={ckpt}", f"exploit={'true' if exploit else 'false'}"]
     if segmenter is not None:
-        opts.append(f"segmenter={segmenter}")
+        # the strictest masks measured (docs/perception.md): in whole episodes a false positive
+        # anywhere fires the switch, so precision matters more than on last-mile starts
+        opts += [f"segmenter={segmenter}", "threshold=0.9", "min_component_pixels=32"]
     return ("--agent", "policy", "--agent-option", *opts)
 
 
@@ -410,7 +412,8 @@ def write_report(cfg: BenchmarkConfig) -> dict[str, Any]:
     }
     (out / "benchmark.json").write_text(json.dumps(report, indent=2) + "\n")
     _bar_chart(res, by_key, out / "bars.png")
-    xgx_records = records.get("xgx_seg") or records.get("xgx") or []
+    # our main XGX row sees ground-truth semantics (the learned segmenter's row is far lower)
+    xgx_records = records.get("xgx") or records.get("xgx_seg") or []
     if xgx_records:
         _failure_chart(xgx_records, out / "failures.png")
     return report
@@ -485,7 +488,7 @@ def write_replays(cfg: BenchmarkConfig) -> list[str]:
     from xgx.eval import viewer
 
     by_key = {m.key: m for m in methods()}
-    for key in ("xgx_seg", "xgx"):
+    for key in ("xgx", "xgx_seg"):
         records = read_records(by_key[key].out_dir, cfg.episodes)
         if records and "trace" in records[0]:
             break
