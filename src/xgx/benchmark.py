@@ -27,6 +27,7 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+import textwrap
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -437,7 +438,7 @@ def _bar_chart(res: dict[str, dict[str, Any]], by_key: dict[str, Method], path: 
             x + off, vals, 0.4, yerr=[vals - lo, hi - vals], capsize=3, label=metric, color=colour
         )
     labels = [
-        by_key[k].label.replace(" (", "\n(")
+        textwrap.fill(by_key[k].label, 16)
         + ("\n[learned seg.]" if by_key[k].perception == "learned" else "")
         for k in keys
     ]
