@@ -51,7 +51,25 @@ class Stage:
     argv: tuple[str, ...]
     output: str
     resume_if: str | None = None
-    """when this file exists the command gets --resume (an interrupted training)"""
+    """when this file exists the command gets --resume (an interrupted training); it is also
+    the checkpoint the stage produces, so evaluations of it are redone after it runs"""
+
+    def done(self) -> bool:
+        """The output exists and, for an `xgx train --config FILE` stage, holds the frames
+        the config asks for (a run stopped early is continued)."""
+        out = Path(self.output)
+        if not out.exists():
+            return False
+        if "--config" not in self.argv:
+            return True
+        import yaml
+
+        config = Path(self.argv[self.argv.index("--config") + 1])
+        if not config.exists():
+            return True
+        wanted = (yaml.safe_load(config.read_text()) or {}).get("total_frames")
+        got = json.loads(out.read_text()).get("frames")
+        return wanted is None or (got is not None and got >= wanted)
 
 
 @dataclass(frozen=True)
@@ -268,13 +286,17 @@ def _slug(name: str) -> str:
 def run_all(cfg: BenchmarkConfig) -> None:
     """Run the missing stages, then the missing evaluations (see the module docstring)."""
     todo: list[tuple[str, tuple[str, ...], Method | None]] = []
+    retrained: set[str] = set()
     for s in training_stages():
-        if not cfg.only and not Path(s.output).exists():
+        if not cfg.only and not s.done():
             argv = s.argv + (("--resume",) if s.resume_if and Path(s.resume_if).exists() else ())
             todo.append((s.name, argv, None))
+            if s.resume_if is not None:
+                retrained.add(f"checkpoint={s.resume_if}")
     for m in methods():
         wanted = m.key in cfg.only if cfg.only else m.key not in cfg.skip
-        if wanted and not Path(m.result).exists():
+        stale = any(arg in retrained for arg in m.agent_args)  # its checkpoint will change
+        if wanted and (stale or not Path(m.result).exists()):
             todo.append((f"eval {m.key}", eval_argv(m, cfg.episodes), m))
     for k, (name, argv, method) in enumerate(todo):
         t0 = time.perf_counter()

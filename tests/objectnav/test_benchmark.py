@@ -47,7 +47,9 @@ def test_runs_only_what_is_missing_and_resumes(
     benchmark.run_all(benchmark.BenchmarkConfig(episodes=7, progress=False))
     assert calls[0] == ("train", "--config", "configs/finetune_xgx.yaml", "--resume")
     assert calls[1][:3] == ("eval", "--agent", "frontier") and "7" in calls[1]
-    assert "--trace" in calls[1] and len(calls) == 2
+    assert "--trace" in calls[1]
+    # the XGX run changes: both its rows are evaluated again
+    assert [c[4] for c in calls[2:]] == ["checkpoint=runs/train/xgx/latest.pt"] * 2
     frontier = next(m for m in benchmark.methods() if m.key == "frontier")
     assert json.loads(Path(frontier.result).read_text())["success"] == 0.7
 
@@ -101,3 +103,35 @@ def test_replays_pick_a_success_then_one_failure_per_class() -> None:
         {"success": 0.0, "num_steps": 500, "called_stop": False, "gt_goal_seen": False},
     ]
     assert benchmark.pick_replays(records, 3) == [1, 0, 2]
+
+
+def test_a_run_short_of_its_budget_is_continued_and_re_evaluated(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.chdir(tmp_path)
+    Path("configs").mkdir()
+    for name in ("scratch_ppo", "finetune_ppo", "finetune_xgx"):
+        Path(f"configs/{name}.yaml").write_text("total_frames: 1000\n")
+    for s in benchmark.training_stages():
+        Path(s.output).parent.mkdir(parents=True, exist_ok=True)
+        frames = 500 if s.name == "RL from scratch" else 1000
+        Path(s.output).write_text(json.dumps({"frames": frames}))
+        if s.resume_if:
+            Path(s.resume_if).write_text("")
+    for m in benchmark.methods():
+        Path(m.result).parent.mkdir(parents=True, exist_ok=True)
+        Path(m.result).write_text(json.dumps(_summary(0.5)))
+    calls: list[tuple[str, ...]] = []
+
+    def fake_run(argv: tuple[str, ...], log: Path) -> None:
+        calls.append(argv)
+        if argv[0] == "eval":
+            out = Path(argv[argv.index("--out-dir") + 1])
+            out.mkdir(parents=True)
+            (out / "summary.json").write_text(json.dumps(_summary(0.1)))
+
+    monkeypatch.setattr(benchmark, "run_stage", fake_run)
+    benchmark.run_all(benchmark.BenchmarkConfig(progress=False))
+    assert calls[0] == ("train", "--config", "configs/scratch_ppo.yaml", "--resume")
+    evals = [c for c in calls if c[0] == "eval"]
+    assert len(calls) == 2 and "checkpoint=runs/train/scratch/latest.pt" in evals[0]
