@@ -35,6 +35,12 @@ ev il_exploit "$IL" true &
 ev a_ppo runs/train/ppo/latest.pt false &
 wait
 ev il_alone "$IL" false
+# the same agents with STOP left to the exploit module (explorer_stop=false; the explorer's own
+# STOP is masked): how well each explorer leads to the goal, apart from when it calls STOP
+ev c_xgx_nostop runs/train/xgx/latest.pt "true explorer_stop=false" &
+ev b_ppo_exploit_nostop runs/train/ppo/latest.pt "true explorer_stop=false" &
+wait
+ev il_exploit_nostop "$IL" "true explorer_stop=false"
 # XGX's per-episode records with their traces: the failure analysis and `xgx objectnav replay`
 gzip -c runs/eval/finetune_c_xgx/episodes.jsonl > "$OUT/episodes_c_xgx.jsonl.gz"
 .venv/bin/python benchmarks/finetune_report.py "$OUT"

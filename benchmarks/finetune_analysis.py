@@ -17,7 +17,16 @@ from typing import Any
 
 from xgx.eval import failures
 
-NAMES = ("il_alone", "il_exploit", "a_ppo", "b_ppo_exploit", "c_xgx")
+NAMES = (
+    "il_alone",
+    "il_exploit",
+    "a_ppo",
+    "b_ppo_exploit",
+    "c_xgx",
+    "il_exploit_nostop",
+    "b_ppo_exploit_nostop",
+    "c_xgx_nostop",
+)
 
 
 def analyse(records: list[dict[str, Any]]) -> dict[str, Any]:

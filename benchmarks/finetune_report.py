@@ -18,6 +18,9 @@ ROWS = [
     ("a_ppo", "(a) IL -> RL with PPO"),
     ("b_ppo_exploit", "(b) (a) + exploit module at inference (decomposition)"),
     ("c_xgx", "(c) XGX: decomposition + guidance"),
+    ("il_exploit_nostop", "IL + exploit module, STOP left to it (start point)"),
+    ("b_ppo_exploit_nostop", "(b) with STOP left to the exploit module"),
+    ("c_xgx_nostop", "(c) with STOP left to the exploit module"),
 ]
 KEYS = ("success", "spl", "coverage", "scov")
 

@@ -167,6 +167,7 @@ def methods() -> list[Method]:
             f"{bench}/eval_rl_scratch.json",
             "runs/eval/bench_rl_scratch",
             rl_frames("scratch"),
+            "none (no exploit module)",
         ),
         Method(
             "il",
@@ -175,6 +176,7 @@ def methods() -> list[Method]:
             str(FINETUNE / "eval_il_alone.json"),
             "runs/eval/finetune_il_alone",
             il,
+            "none (no exploit module)",
         ),
         Method(
             "il_rl",
@@ -183,6 +185,7 @@ def methods() -> list[Method]:
             str(FINETUNE / "eval_a_ppo.json"),
             "runs/eval/finetune_a_ppo",
             f"{il} + {rl_frames('ppo')}",
+            "none (no exploit module)",
         ),
         Method(
             "frontier",
