@@ -73,7 +73,10 @@ def test_report_fills_the_tables_and_marks_missing_rows(
     md = Path("bench/benchmark.md").read_text()
     assert "| XGX (decomposition + guidance) | ground truth | " in md
     assert "75.0 [65.0, 85.0]" in md  # success in percent with its interval
-    assert "| RL only (PPO from scratch) | none (no exploit module) | 384k RL frames (configured) | - |" in md
+    assert (
+        "| RL only (PPO from scratch) | none (no exploit module) | 384k RL frames (configured) | - |"
+        in md
+    )
     assert report["methods"]["xgx"]["failures"] == {"timeout": 1}
     assert "| timeout | 1 | 1 |" in md
     assert Path("bench/bars.png").stat().st_size > 0
