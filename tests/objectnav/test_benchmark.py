@@ -19,6 +19,21 @@ def _summary(success: float, n: int = 4) -> dict[str, Any]:
     return out
 
 
+def _record_calls(monkeypatch: pytest.MonkeyPatch, success: float = 0.7) -> list[tuple[str, ...]]:
+    """Replace `run_stage`: record each argv; an evaluation writes a summary with `success`."""
+    calls: list[tuple[str, ...]] = []
+
+    def fake_run(argv: tuple[str, ...], log: Path) -> None:
+        calls.append(argv)
+        if argv[0] == "eval":
+            out = Path(argv[argv.index("--out-dir") + 1])
+            out.mkdir(parents=True)
+            (out / "summary.json").write_text(json.dumps(_summary(success)))
+
+    monkeypatch.setattr(benchmark, "run_stage", fake_run)
+    return calls
+
+
 def test_runs_only_what_is_missing_and_resumes(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
@@ -34,16 +49,7 @@ def test_runs_only_what_is_missing_and_resumes(
         if m.key != "frontier":
             Path(m.result).parent.mkdir(parents=True, exist_ok=True)
             Path(m.result).write_text(json.dumps(_summary(0.5)))
-    calls: list[tuple[str, ...]] = []
-
-    def fake_run(argv: tuple[str, ...], log: Path) -> None:
-        calls.append(argv)
-        if argv[0] == "eval":
-            out = Path(argv[argv.index("--out-dir") + 1])
-            out.mkdir(parents=True)
-            (out / "summary.json").write_text(json.dumps(_summary(0.7)))
-
-    monkeypatch.setattr(benchmark, "run_stage", fake_run)
+    calls = _record_calls(monkeypatch)
     benchmark.run_all(benchmark.BenchmarkConfig(episodes=7, progress=False))
     assert calls[0] == ("train", "--config", "configs/finetune_xgx.yaml", "--resume")
     assert calls[1][:3] == ("eval", "--agent", "frontier") and "7" in calls[1]
@@ -85,15 +91,7 @@ def test_report_fills_the_tables_and_marks_missing_rows(
 
 def test_only_evaluates_the_named_methods(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.chdir(tmp_path)
-    calls: list[tuple[str, ...]] = []
-
-    def fake_run(argv: tuple[str, ...], log: Path) -> None:
-        calls.append(argv)
-        out = Path(argv[argv.index("--out-dir") + 1])
-        out.mkdir(parents=True)
-        (out / "summary.json").write_text(json.dumps(_summary(0.7)))
-
-    monkeypatch.setattr(benchmark, "run_stage", fake_run)
+    calls = _record_calls(monkeypatch)
     benchmark.run_all(benchmark.BenchmarkConfig(only=["frontier"], progress=False))
     assert [c[:3] for c in calls] == [("eval", "--agent", "frontier")]
 
@@ -124,16 +122,7 @@ def test_a_run_short_of_its_budget_is_continued_and_re_evaluated(
     for m in benchmark.methods():
         Path(m.result).parent.mkdir(parents=True, exist_ok=True)
         Path(m.result).write_text(json.dumps(_summary(0.5)))
-    calls: list[tuple[str, ...]] = []
-
-    def fake_run(argv: tuple[str, ...], log: Path) -> None:
-        calls.append(argv)
-        if argv[0] == "eval":
-            out = Path(argv[argv.index("--out-dir") + 1])
-            out.mkdir(parents=True)
-            (out / "summary.json").write_text(json.dumps(_summary(0.1)))
-
-    monkeypatch.setattr(benchmark, "run_stage", fake_run)
+    calls = _record_calls(monkeypatch, success=0.1)
     benchmark.run_all(benchmark.BenchmarkConfig(progress=False))
     assert calls[0] == ("train", "--config", "configs/scratch_ppo.yaml", "--resume")
     evals = [c for c in calls if c[0] == "eval"]
