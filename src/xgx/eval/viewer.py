@@ -26,7 +26,7 @@ import tyro
 
 from xgx.envs.objectnav.house import CATEGORY_ID
 from xgx.envs.objectnav.navigation import ACTION_NAMES
-from xgx.envs.objectnav.view import colour_depth, draw_line, draw_pose, map_image
+from xgx.envs.objectnav.view import colour_depth, draw_line, draw_pose, map_image, stack_frame
 from xgx.eval.failures import classify
 from xgx.eval.trace import EpisodeTrace
 
@@ -206,7 +206,7 @@ def video_frames(
         p = trace.probs[t] if t < len(trace.probs) else None
         bars = np.concatenate([_prob_bars(p, top.shape[1]), labels], axis=0)
         img = trajectory_map(scene, record["object_category"], trace, upto=t)
-        frames.append(_stack(top, bars, img))
+        frames.append(stack_frame([top, bars], img, fill=255))
     return frames
 
 
@@ -237,19 +237,6 @@ def _label_strip(width: int, height: int = 16) -> np.ndarray:
     img = np.asarray(fig.canvas.buffer_rgba())[..., :3].copy()  # type: ignore[attr-defined]
     plt.close(fig)
     return img[:height, :width]
-
-
-def _stack(top: np.ndarray, bars: np.ndarray, map_img: np.ndarray) -> np.ndarray:
-    scale = min(top.shape[1] / map_img.shape[1], 1.5 * top.shape[0] / map_img.shape[0])
-    rows = (np.arange(int(map_img.shape[0] * scale)) / scale).astype(int)
-    cols = (np.arange(int(map_img.shape[1] * scale)) / scale).astype(int)
-    small = map_img[np.ix_(rows.clip(0, map_img.shape[0] - 1), cols.clip(0, map_img.shape[1] - 1))]
-    bottom = np.full((small.shape[0], top.shape[1], 3), 255, np.uint8)
-    left = (top.shape[1] - small.shape[1]) // 2
-    bottom[:, left : left + small.shape[1]] = small
-    frame = np.concatenate([top, bars, bottom], axis=0)
-    pad = (-frame.shape[0]) % 16, (-frame.shape[1]) % 16
-    return np.pad(frame, ((0, pad[0]), (0, pad[1]), (0, 0)), constant_values=255)
 
 
 def main(argv: list[str]) -> int:

@@ -390,20 +390,24 @@ def _video_frame(obs: dict[str, np.ndarray], map_img: np.ndarray) -> np.ndarray:
     top = np.concatenate(
         [obs["rgb"], colour_depth(obs["depth"]), colour_semantic(obs["semantic"])], axis=1
     )
+    return stack_frame([top], map_img, fill=0)
+
+
+def stack_frame(rows: list[np.ndarray], map_img: np.ndarray, fill: int) -> np.ndarray:
+    """A video frame: `rows` (uint8 images of one width) stacked, then the map scaled to that
+    width (at most 1.5x the first row's height) and centred; padded to multiples of 16 (the
+    codec's macro block) with `fill`."""
+    top = rows[0]
     scale = min(top.shape[1] / map_img.shape[1], 1.5 * top.shape[0] / map_img.shape[0])
-    rows = (
-        (np.arange(int(map_img.shape[0] * scale)) / scale).astype(int).clip(0, map_img.shape[0] - 1)
-    )
-    cols = (
-        (np.arange(int(map_img.shape[1] * scale)) / scale).astype(int).clip(0, map_img.shape[1] - 1)
-    )
-    small = map_img[np.ix_(rows, cols)]
-    bottom = np.zeros((small.shape[0], top.shape[1], 3), np.uint8)
+    r = (np.arange(int(map_img.shape[0] * scale)) / scale).astype(int).clip(0, map_img.shape[0] - 1)
+    c = (np.arange(int(map_img.shape[1] * scale)) / scale).astype(int).clip(0, map_img.shape[1] - 1)
+    small = map_img[np.ix_(r, c)]
+    bottom = np.full((small.shape[0], top.shape[1], 3), fill, np.uint8)
     left = (top.shape[1] - small.shape[1]) // 2
     bottom[:, left : left + small.shape[1]] = small
-    frame = np.concatenate([top, bottom], axis=0)
+    frame = np.concatenate([*rows, bottom], axis=0)
     pad = (-frame.shape[0]) % 16, (-frame.shape[1]) % 16
-    return np.pad(frame, ((0, pad[0]), (0, pad[1]), (0, 0)))
+    return np.pad(frame, ((0, pad[0]), (0, pad[1]), (0, 0)), constant_values=fill)
 
 
-__all__ = ["CATEGORY_ID", "main", "map_image"]
+__all__ = ["CATEGORY_ID", "main", "map_image", "stack_frame"]
