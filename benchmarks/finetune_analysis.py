@@ -15,6 +15,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from xgx.benchmark import failure_table
 from xgx.eval import failures
 
 NAMES = (
@@ -58,12 +59,13 @@ def analyse(records: list[dict[str, Any]]) -> dict[str, Any]:
 
 def main(folder: str) -> None:
     out = Path(folder)
-    table: dict[str, Any] = {}
+    records: dict[str, list[dict[str, Any]]] = {}
     for name in NAMES:
         path = Path("runs/eval") / f"finetune_{name}" / "episodes.jsonl"
         if path.exists():
             with path.open() as f:
-                table[name] = analyse([json.loads(line) for line in f])
+                records[name] = [json.loads(line) for line in f]
+    table = {name: analyse(r) for name, r in records.items()}
     lines = [
         "| run | success | ended by explorer STOP | by exploit STOP | by step limit "
         "| explorer P(STOP) on explore steps | mean steps |",
@@ -76,12 +78,7 @@ def main(folder: str) -> None:
             f"| {name} | {a['success']:.3f} | {e['explorer_stop']:.3f} | {e['exploit_stop']:.3f} "
             f"| {e['step_limit']:.3f} | {p} | {a['mean_steps']:.0f} |"
         )
-    classes = [c for c in failures.CLASSES if any(c in a["failures"] for a in table.values())]
-    lines += ["", "| failure class | " + " | ".join(table) + " |", "|---" * (len(table) + 1) + "|"]
-    for c in classes:
-        lines.append(
-            f"| {c} | " + " | ".join(str(a["failures"].get(c, 0)) for a in table.values()) + " |"
-        )
+    lines += ["", *failure_table(records)]
     (out / "analysis.md").write_text("\n".join(lines) + "\n")
     (out / "analysis.json").write_text(json.dumps(table, indent=2) + "\n")
     print("\n".join(lines))
