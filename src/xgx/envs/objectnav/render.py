@@ -1,9 +1,11 @@
 """Headless MuJoCo rendering of a house: RGB, metric z-depth and per-pixel ObjectNav category.
 
-The scene is built in code with `mujoco.MjSpec` (no XML). Each frame is two passes over one
-`mjv_updateScene`: a lit RGB pass, and an ID-colour segmentation pass whose colour buffer gives
-each pixel's geom (mapped to its category) and whose depth buffer gives exact depth (no lighting
-or texture can disturb it). Facts measured on llvmpipe (see DESIGN section 3): `offsamples=0`
+The scene is built in code with `mujoco.MjSpec` (no XML). Each frame is two passes: a lit pass
+of every geom that may be in view (culled by the view wedge and by the rooms visible through the
+doorways, `portals`), whose colour buffer is the RGB image and whose depth buffer the depth; and
+an ID-colour segmentation pass of the ObjectNav-category geoms alone, whose colour gives each
+pixel's geom (mapped to its category) wherever its depth equals the first pass's (the geom drew
+the front-most surface there). Facts measured on llvmpipe (see DESIGN section 3): `offsamples=0`
 (multisampling costs 2-3x), `stat.extent=1` so `znear`/`zfar` are metres, `mj_camlight` after
 `mj_kinematics`, numpy flag indices as `int(enum)`, `LP_NUM_THREADS=1` with several processes.
 The cost is per geom, not per pixel, at low resolution, which is why cylinders use few slices.
@@ -26,6 +28,7 @@ from typing import Any
 import numpy as np
 
 from xgx.envs.objectnav.house import House, Part
+from xgx.envs.objectnav.portals import PortalGraph
 from xgx.exploit.camera import PinholeIntrinsics
 
 os.environ.setdefault("MUJOCO_GL", "egl")
@@ -177,6 +180,22 @@ def build_spec(house: House, max_width: int, max_height: int) -> tuple[mujoco.Mj
     return spec, categories
 
 
+def _rooms_touched(xy: np.ndarray, radius: np.ndarray, house: House) -> np.ndarray:
+    """bool (ngeom, nrooms): whether a geom's bounding square (of its bounding circle) meets a
+    room's rectangle; wall slabs and door frames touch both their rooms, the ceiling all."""
+    eps = 1e-6
+    out = np.zeros((len(xy), len(house.rooms)), bool)
+    for i, room in enumerate(house.rooms):
+        r = room.rect
+        out[:, i] = (
+            (xy[:, 0] - radius <= r.x1 + eps)
+            & (xy[:, 0] + radius >= r.x0 - eps)
+            & (xy[:, 1] - radius <= r.y1 + eps)
+            & (xy[:, 1] + radius >= r.y0 - eps)
+        )
+    return out
+
+
 @dataclass
 class Frame:
     """One rendered view: rgb u8[H, W, 3], depth_m f32[H, W] (0 = invalid), semantic i32[H, W]."""
@@ -212,6 +231,7 @@ class HouseRenderer:
         self._rgb = np.empty((camera.height, camera.width, 3), np.uint8)
         self._ids = np.empty((camera.height, camera.width, 3), np.uint8)
         self._zbuf = np.empty((camera.height, camera.width), np.float32)
+        self._target_z = np.empty((camera.height, camera.width), np.float32)
         self._context: mujoco.MjrContext | None = None
         self.house: House | None = None
         self.model: mujoco.MjModel | None = None
@@ -252,11 +272,16 @@ class HouseRenderer:
             self._geom_radius,
         )
         self._geom_category = np.asarray(categories, np.int32)
+        self._portals = PortalGraph(house)
+        self._geom_rooms = _rooms_touched(self._geom_xy, self._geom_radius, house)
         self._always = np.zeros(model.ngeom, bool)
         self._always[: len(house.rooms) + 1] = True  # floors and ceiling: large, always in view
         option.geomgroup[:] = 0
         option.geomgroup[0] = 1
         self.culling = True
+        """draw only the geoms that may be in view (False: all, for tests and benchmarks)"""
+        self.portal_culling = True
+        """with `culling`, also skip the rooms not seen through the doorways"""
         self.house, self.model, self._data = house, model, data
         self._scene, self._option, self._cam = scene, option, cam
 
@@ -267,9 +292,37 @@ class HouseRenderer:
         cam = self.camera
         self._data.cam_xpos[0] = (x_m, y_m, cam.height_m)
         self._data.cam_xmat[0] = camera_rotation(yaw_rad, tilt_rad).ravel()
-        scene = self._scene
         visible = self._cull(x_m, y_m, yaw_rad, tilt_rad)
-        self.model.geom_group[:] = np.where(visible, 0, 1)
+        # pass 1: every geom that may be in view, lit: the RGB image and the depth buffer
+        self._update_scene(visible)
+        mujoco.mjr_render(self._rect, self._scene, self._context)
+        mujoco.mjr_readPixels(self._rgb, self._zbuf, self._rect, self._context)
+        rgb = np.ascontiguousarray(self._rgb[::-1])  # OpenGL rows run bottom-up
+        zbuf = self._zbuf[::-1]
+        # pass 2: only the geoms of an ObjectNav category, in ID colours. A pixel shows a
+        # category where such a geom drew the front-most surface of pass 1: the same depth to
+        # the bit (both passes rasterise the same triangles; tested), so whatever hid it in
+        # pass 1 (a wall, a table) need not be drawn again
+        targets = visible & (self._geom_category >= 0)
+        semantic = np.full(zbuf.shape, -1, np.int32)
+        if targets.any():
+            segid, target_z = self._segmentation_pass(targets)
+            front = target_z == zbuf
+            lut = np.empty(int(np.count_nonzero(targets)) + 1, np.int32)
+            lut[0] = -1
+            lut[1:] = self._geom_category[targets]
+            semantic[front] = lut[np.minimum(segid[front], len(lut) - 1)]
+        # reversed-Z depth buffer (1 at znear, 0 at infinity): z = f n / (b (f - n) + n)
+        n, f = np.float32(Z_NEAR_M), np.float32(Z_FAR_M)
+        depth = (f * n) / (zbuf * (f - n) + n)
+        depth[(zbuf <= 0) | (depth < cam.min_depth_m) | (depth > cam.max_depth_m)] = 0.0
+        return Frame(rgb, depth.astype(np.float32, copy=False), semantic)
+
+    def _update_scene(self, geoms: np.ndarray) -> None:
+        """The scene of the current camera pose with exactly `geoms` (bool per model geom), in
+        model order: scene index k is the k-th selected geom."""
+        assert self.model is not None
+        self.model.geom_group[:] = np.where(geoms, 0, 1)
         mujoco.mjv_updateScene(
             self.model,
             self._data,
@@ -277,41 +330,34 @@ class HouseRenderer:
             None,
             self._cam,
             int(mujoco.mjtCatBit.mjCAT_ALL),
-            scene,
+            self._scene,
         )
-        # the segmentation colour of a pixel is (scene geom index + 1); mjv_updateScene adds the
-        # visible geoms in model order, so scene index k is the k-th visible geom
-        ngeom = int(np.count_nonzero(visible))
-        if scene.ngeom != ngeom:
-            raise RuntimeError(f"scene has {scene.ngeom} geoms, expected {ngeom}")
-        lut = np.empty(ngeom + 1, np.int32)
-        lut[0] = -1
-        lut[1:] = self._geom_category[visible]
-        mujoco.mjr_render(self._rect, scene, self._context)
-        mujoco.mjr_readPixels(self._rgb, None, self._rect, self._context)
+        expected = int(np.count_nonzero(geoms))
+        if self._scene.ngeom != expected:
+            raise RuntimeError(f"scene has {self._scene.ngeom} geoms, expected {expected}")
+
+    def _segmentation_pass(self, geoms: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """ID-colour render of `geoms` alone: (scene index + 1 per pixel, 0 for none; depth
+        buffer), rows top-down."""
+        self._update_scene(geoms)
+        scene = self._scene
         seg, idc = int(mujoco.mjtRndFlag.mjRND_SEGMENT), int(mujoco.mjtRndFlag.mjRND_IDCOLOR)
         scene.flags[seg] = 1
         scene.flags[idc] = 1
         mujoco.mjr_render(self._rect, scene, self._context)
-        mujoco.mjr_readPixels(self._ids, self._zbuf, self._rect, self._context)
+        mujoco.mjr_readPixels(self._ids, self._target_z, self._rect, self._context)
         scene.flags[seg] = 0
         scene.flags[idc] = 0
-        # OpenGL rows run bottom-up
-        rgb = np.ascontiguousarray(self._rgb[::-1])
         ids = self._ids[::-1]
         segid = ids[..., 0].astype(np.int32)
-        if ngeom >= 255:
+        if scene.ngeom >= 255:
             segid |= ids[..., 1].astype(np.int32) << 8
-        semantic = lut[np.minimum(segid, ngeom)]
-        # reversed-Z depth buffer (1 at znear, 0 at infinity): z = f n / (b (f - n) + n)
-        zbuf = self._zbuf[::-1]
-        n, f = np.float32(Z_NEAR_M), np.float32(Z_FAR_M)
-        depth = (f * n) / (zbuf * (f - n) + n)
-        depth[(zbuf <= 0) | (depth < cam.min_depth_m) | (depth > cam.max_depth_m)] = 0.0
-        return Frame(rgb, depth.astype(np.float32, copy=False), semantic)
+        return segid, self._target_z[::-1]
 
     def _cull(self, x_m: float, y_m: float, yaw_rad: float, tilt_rad: float) -> np.ndarray:
-        """Geoms whose bounding circle meets the view frustum's horizontal wedge (conservative).
+        """Geoms that may be in view (conservative): in a room the camera sees through the
+        doorways (`portals`), and with a bounding circle meeting the view frustum's horizontal
+        wedge.
 
         The frustum's projection onto the floor plane is the wedge spanned by its corner rays;
         tilting widens it: half-angle atan(tan(hfov/2) / (cos|tilt| - sin|tilt| tan(vfov/2))).
@@ -321,16 +367,25 @@ class HouseRenderer:
         cam = self.camera
         t = abs(tilt_rad)
         denom = math.cos(t) - math.sin(t) * math.tan(cam.vfov_rad / 2)
-        if denom <= 0.05:
-            return np.ones(len(self._geom_xy), bool)
+        if denom <= 0.05:  # looking steeply up or down: the wedge is the whole circle
+            return self._in_seen_room(x_m, y_m, (-math.pi, 2 * math.pi))
         half = math.atan(math.tan(cam.hfov_rad / 2) / denom) + math.radians(2.0)
+        in_seen_room = self._in_seen_room(x_m, y_m, (yaw_rad - half, min(2 * half, 2 * math.pi)))
         rel = self._geom_xy - np.array([x_m, y_m])
         dist = np.hypot(rel[:, 0], rel[:, 1])
         bearing = np.arctan2(rel[:, 1], rel[:, 0]) - yaw_rad
         bearing = np.abs((bearing + np.pi) % (2 * np.pi) - np.pi)
         r = self._geom_radius + 0.02
         spread = np.arcsin(np.minimum(1.0, r / np.maximum(dist, 1e-6)))
-        return self._always | (dist <= r + Z_NEAR_M) | (bearing - spread <= half)
+        in_wedge = self._always | (dist <= r + Z_NEAR_M) | (bearing - spread <= half)
+        return np.asarray(in_seen_room & in_wedge)
+
+    def _in_seen_room(self, x_m: float, y_m: float, window: tuple[float, float]) -> np.ndarray:
+        """bool per geom: it touches a room visible within the angular window."""
+        if not self.portal_culling:
+            return np.ones(len(self._geom_xy), bool)
+        rooms = self._portals.visible_rooms(x_m, y_m, window)
+        return np.asarray(self._geom_rooms[:, rooms].any(axis=1))
 
     def _make_current(self) -> None:
         """Bind this renderer's GL context. Every renderer has its own; without this, a second
