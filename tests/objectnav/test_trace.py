@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from xgx.envs.objectnav import dataset as ds
 from xgx.eval.trace import STOP_NEAR_M, EpisodeTrace, revisit_fraction
 
 
@@ -107,3 +108,32 @@ def test_summary_intervals_stay_inside_the_metric_range() -> None:
     s = summarize(records)
     assert s["spl_ci95"][0] == 0.0 and s["coverage_ci95"][1] == 1.0
     assert s["num_steps_ci95"][0] == 0.0 and s["num_steps_ci95"][1] > 500
+
+
+def test_trace_keeps_the_exploit_planners_goal_distance(tmp_path: Path) -> None:
+    """On a last-mile start the exploit module acts: its distance to the nearest goal point is
+    traced on exploit steps (inf elsewhere), and the STOP it called was within the stop
+    distance."""
+    from xgx.agents.registry import make_agent
+    from xgx.envs.objectnav.env import ObjectNavEnv
+    from xgx.eval.objectnav import run_episode
+    from xgx.exploit.module import ExploitConfig
+
+    episodes, goals = ds.make_episodes("val", 1, 1, ds.SamplingRules(last_mile=True))
+    path = tmp_path / "lastmile.json.gz"
+    ds.save(path, ds.to_json(episodes, goals, "val", {"houses": 1}))
+    env = ObjectNavEnv(dataset_path=str(path), camera="128x128", max_steps=60)
+    env.reset(seed=0)
+    record = run_episode(env, make_agent("exploit_lastmile", env), 0, keep_trace=True)
+    env.close()
+    trace = EpisodeTrace.from_json(record["trace"])
+    assert len(trace.exploit_goal_distance_m) == len(trace.action)
+    for phase, d in zip(trace.phase, trace.exploit_goal_distance_m, strict=True):
+        assert math.isfinite(d) == (phase != "explore")
+    assert "exploit" in trace.phase
+    assert record["stopped_by"] == "exploit"
+    cfg = ExploitConfig()
+    stop_m = cfg.stop_distance_by_category_m.get(
+        record["object_category"], cfg.planner.stop_distance_m
+    )
+    assert trace.exploit_goal_distance_m[-1] <= stop_m

@@ -19,7 +19,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from xgx.exploit.camera import PinholeCamera
-from xgx.exploit.module import ExploitConfig, ExploitModule
+from xgx.exploit.module import ExploitConfig, ExploitModule, parse_stop_distances
 from xgx.exploit.switch import PhaseSwitch, SwitchConfig
 from xgx.perception.interface import Segmenter
 
@@ -198,11 +198,16 @@ def tilt_of(env: Any) -> TiltTracker:
 
 def exploit_lastmile(env: Any, **options: Any) -> CompositeAgent:
     """`--agent exploit_lastmile`: the exploit module with a turning explorer. Options:
-    `delta_m`, `min_goal_fraction`, `stop_distance_m` (floats)."""
+    the fields of `SwitchConfig`, `ExploitConfig` and `PlannerConfig` by name (`delta_m`,
+    `min_goal_fraction`, `stop_distance_m`, `forward_cone_rad`, ...), and `stop_distances`
+    ('fixed', the default: `stop_distance_m` for every category; 'calibrated': the per-category
+    table; or 'bed=1.0,chair=1.05,...', see `xgx.exploit.module.parse_stop_distances`)."""
     switch = SwitchConfig()
     exploit = ExploitConfig()
     for key, value in options.items():
-        if hasattr(switch, key):
+        if key == "stop_distances":
+            exploit.stop_distance_by_category_m = parse_stop_distances(str(value))
+        elif hasattr(switch, key):
             setattr(switch, key, type(getattr(switch, key))(value))
         elif hasattr(exploit.planner, key):
             setattr(exploit.planner, key, type(getattr(exploit.planner, key))(value))

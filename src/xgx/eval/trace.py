@@ -12,6 +12,9 @@ and for every action t = 0..T-1:
 - `phase` ('explore', 'exploit' or 'fallback'; 'explore' for agents without a switch);
 - `perceived_goal_distance_m`: the distance the agent's own switch measured (its segmenter's
   mask; inf when it saw no goal, absent for agents without a switch);
+- `exploit_goal_distance_m`: on exploit-phase steps, the exploit planner's distance from the
+  agent to the nearest goal point of its local map (what its STOP rule compares with the stop
+  distance); inf on other steps, absent for agents without an exploit module;
 - `probs`: the explorer's action distribution, when it is a policy (6 floats per step).
 
 The facts (`episode_facts`) are a handful of scalars added to every evaluation record:
@@ -50,6 +53,7 @@ class EpisodeTrace:
     action: list[int] = field(default_factory=list)
     phase: list[str] = field(default_factory=list)
     perceived_goal_distance_m: list[float] = field(default_factory=list)
+    exploit_goal_distance_m: list[float] = field(default_factory=list)
     probs: list[list[float]] = field(default_factory=list)
 
     def to_json(self) -> dict[str, Any]:
@@ -68,6 +72,8 @@ class EpisodeTrace:
         }
         if self.perceived_goal_distance_m:
             out["perceived_goal_distance_m"] = dist(self.perceived_goal_distance_m)
+        if self.exploit_goal_distance_m:
+            out["exploit_goal_distance_m"] = dist(self.exploit_goal_distance_m)
         if self.probs:
             out["probs"] = [[round(p, 4) for p in row] for row in self.probs]
         return out
@@ -84,6 +90,7 @@ class EpisodeTrace:
             action=list(d["action"]),
             phase=list(d["phase"]),
             perceived_goal_distance_m=dist(d.get("perceived_goal_distance_m", [])),
+            exploit_goal_distance_m=dist(d.get("exploit_goal_distance_m", [])),
             probs=list(d.get("probs", [])),
         )
 
@@ -114,6 +121,10 @@ class Tracer:
         switch = getattr(agent, "switch", None)
         if switch is not None:
             t.perceived_goal_distance_m.append(float(switch.last.distance_m))
+        exploit = getattr(agent, "exploit", None)
+        if exploit is not None:
+            planned = t.phase[-1] != "explore" and exploit.last is not None
+            t.exploit_goal_distance_m.append(exploit.last.distance_m if planned else math.inf)
         explorer = getattr(agent, "explorer", agent)
         probs = getattr(explorer, "last_probs", None)
         if probs is not None:
