@@ -109,3 +109,21 @@ def test_view_points_are_within_one_metre_and_not_behind_walls() -> None:
     assert (cx > 4.0).all()  # room A is within 1 m of the bed, but behind the wall
     assert max(bed.footprint.distance_to(x, y) for x, y in zip(cx, cy, strict=True)) <= 1.0
     assert scene.grid.is_navigable(3.6, 1.0) and not vp[scene.grid.cell_of(3.6, 1.0)]
+
+
+def test_any_angle_graph_is_reused_per_grid_and_rebuilt_when_the_grid_changes() -> None:
+    """A second goal on the same grid reuses the any-angle graph and gives the field a fresh
+    grid gives; replacing `navigable` (closing the doorway) rebuilds it."""
+    _, grid = _grid()
+    _, fresh = _grid()
+    a, b = np.zeros(grid.shape, bool), np.zeros(grid.shape, bool)
+    a[grid.cell_of(1.0, 1.0)] = True
+    b[grid.cell_of(7.0, 1.0)] = True
+    grid.any_angle_field(a)
+    graph = grid._any_angle_graph(4)
+    assert np.array_equal(grid.any_angle_field(b), fresh.any_angle_field(b))
+    assert grid._any_angle_graph(4) is graph
+    closed = grid.navigable.copy()
+    closed[:, grid.cell_of(4.0, 0.0)[1]] = False
+    grid.navigable = closed
+    assert np.isinf(grid.sample(grid.any_angle_field(b), 1.0, 1.0))

@@ -19,6 +19,7 @@ Continuous positions are read by bilinear interpolation of the cell centres.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -44,6 +45,10 @@ class NavGrid:
     cell_size_m: float
     agent_radius_m: float
     navigable: np.ndarray  # bool (ny, nx)
+    _graphs: dict[tuple[int, int], scipy.sparse.csr_matrix] = dataclasses.field(
+        default_factory=dict, init=False, repr=False, compare=False
+    )
+    """any-angle graphs by (max_offset, id of `navigable`), see `any_angle_field`"""
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -113,7 +118,24 @@ class NavGrid:
         Edges join each navigable cell to the cells at offsets (di, dj), |di|, |dj| <= max_offset,
         whose segment is navigable at every half cell (the same test as a forward move): 48
         directions for max_offset 4, so a path is at most 1 / cos(7 deg) - 1 = 0.75% too long.
+        The graph depends on the grid only, so it is built once per grid (a new goal category in
+        the same house, as at most episode resets, then costs only the Dijkstra).
         """
+        ny, nx = self.navigable.shape
+        index = np.arange(ny * nx).reshape(ny, nx)
+        dist = scipy.sparse.csgraph.dijkstra(
+            self._any_angle_graph(max_offset), directed=False, indices=index[targets], min_only=True
+        )
+        return np.asarray(dist, np.float64).reshape(ny, nx)
+
+    def _any_angle_graph(self, max_offset: int) -> scipy.sparse.csr_matrix:
+        key = (max_offset, id(self.navigable))
+        if key not in self._graphs:
+            self._graphs.clear()  # `navigable` was replaced: older graphs are stale
+            self._graphs[key] = self._build_any_angle_graph(max_offset)
+        return self._graphs[key]
+
+    def _build_any_angle_graph(self, max_offset: int) -> scipy.sparse.csr_matrix:
         nav = self.navigable
         ny, nx = nav.shape
         index = np.arange(ny * nx).reshape(ny, nx)
@@ -130,14 +152,10 @@ class NavGrid:
             rows.append(index[:i1, j0:j1][ok])
             cols.append(index[a:, j0 + b : j1 + b][ok])
             weights.append(np.full(int(ok.sum()), self.cell_size_m * math.hypot(a, b)))
-        graph = scipy.sparse.coo_matrix(
+        return scipy.sparse.coo_matrix(
             (np.concatenate(weights), (np.concatenate(rows), np.concatenate(cols))),
             shape=(ny * nx, ny * nx),
         ).tocsr()
-        dist = scipy.sparse.csgraph.dijkstra(
-            graph, directed=False, indices=index[targets], min_only=True
-        )
-        return np.asarray(dist, np.float64).reshape(ny, nx)
 
     def sample(self, field: np.ndarray, x_m: float, y_m: float) -> float:
         """Bilinear interpolation of a cell-centred field at (x, y); inf-safe."""
