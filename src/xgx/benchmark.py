@@ -357,6 +357,48 @@ def read_records(out_dir: str, n: int) -> list[dict[str, Any]]:
         return [json.loads(line) for line, _ in zip(f, range(n), strict=False)]
 
 
+PAPER_ORDER: tuple[tuple[str, float, str, float, str], ...] = (
+    ("rl_scratch", 27.9, "il", 57.6, "RL from scratch (DD-PPO) < IL (Habitat-Web)"),
+    ("il", 57.6, "il_rl", 70.4, "IL < IL -> RL (PIRLNav, authors' implementation)"),
+    ("frontier", 26.0, "xgx_seg", 72.9, "frontier exploration < XGX"),
+    ("il_rl", 70.4, "xgx_seg", 72.9, "IL -> RL < XGX"),
+    ("il_rl", 70.4, "il_rl_decomp_seg", 71.5, "IL -> RL < + decomposition"),
+    ("il_rl_decomp_seg", 71.5, "xgx_seg", 72.9, "+ decomposition < + guidance (XGX)"),
+    ("xgx_seg", 72.9, "xgx", 73.5, "XGX < XGX with ground-truth semantics"),
+    (
+        "il_rl_decomp",
+        71.5,
+        "xgx",
+        72.9,
+        "+ decomposition < + guidance, both with ground-truth semantics (the paper's: learned)",
+    ),
+)
+"""The paper's success orderings (Tables 1 and 2, HM3D, %): (lower key, its success, higher
+key, its success, what the pair is about). The paper's XGX sees a learned segmenter."""
+
+
+def ordering_lines(res: dict[str, dict[str, Any]]) -> list[str]:
+    """One line per paper ordering: ours holds (intervals apart), holds within overlapping
+    intervals, or is reversed."""
+    lines = []
+    for lo, lo_paper, hi, hi_paper, what in PAPER_ORDER:
+        a, b = res.get(lo), res.get(hi)
+        if a is None or b is None:
+            lines.append(f"- {what}: paper {lo_paper} < {hi_paper}; ours: not evaluated")
+            continue
+        (a_lo, a_hi), (b_lo, b_hi) = a["success_ci95"], b["success_ci95"]
+        overlap = a_hi >= b_lo and b_hi >= a_lo
+        if a["success"] < b["success"]:
+            verdict = "holds" + (" (95% intervals overlap)" if overlap else "")
+        else:
+            verdict = "**reversed**" + (" (95% intervals overlap)" if overlap else "")
+        lines.append(
+            f"- {what}: paper {lo_paper} < {hi_paper}; ours {100 * a['success']:.1f} vs "
+            f"{100 * b['success']:.1f}: {verdict}"
+        )
+    return lines
+
+
 def write_report(cfg: BenchmarkConfig) -> dict[str, Any]:
     out = Path(cfg.out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -408,6 +450,14 @@ def write_report(cfg: BenchmarkConfig) -> dict[str, Any]:
     )
     records = {k: read_records(by_key[k].out_dir, cfg.episodes) for k in res}
     lines += [
+        "",
+        "## Ordering against the paper (success)",
+        "",
+        "The paper's orderings (HM3D; its XGX and decomposition rows see a learned segmenter, so",
+        "the learned rows are compared here) against ours on the rows above. Why ours differ:",
+        "`README.md` beside this file.",
+        "",
+        *ordering_lines(res),
         "",
         "## Failures (`xgx.eval.failures`, rules in docs/metrics.md)",
         "",

@@ -127,3 +127,24 @@ def test_a_run_short_of_its_budget_is_continued_and_re_evaluated(
     assert calls[0] == ("train", "--config", "configs/scratch_ppo.yaml", "--resume")
     evals = [c for c in calls if c[0] == "eval"]
     assert len(calls) == 2 and "checkpoint=runs/train/scratch/latest.pt" in evals[0]
+
+
+def test_ordering_against_the_paper_by_hand() -> None:
+    """Each paper ordering: held with intervals apart, held within overlapping intervals,
+    reversed, or not evaluated."""
+
+    def s(success: float, lo: float, hi: float) -> dict[str, Any]:
+        return {"success": success, "success_ci95": [lo, hi]}
+
+    res = {
+        "rl_scratch": s(0.0, 0.0, 0.01),
+        "il": s(0.5, 0.45, 0.55),  # apart from rl_scratch: holds
+        "il_rl": s(0.4, 0.35, 0.44),  # below il, apart: reversed
+        "xgx_seg": s(0.42, 0.37, 0.47),  # above il_rl, overlapping
+    }
+    lines = benchmark.ordering_lines(res)
+    assert len(lines) == len(benchmark.PAPER_ORDER)
+    assert lines[0].endswith("ours 0.0 vs 50.0: holds")
+    assert lines[1].endswith("ours 50.0 vs 40.0: **reversed**")
+    assert lines[3].endswith("ours 40.0 vs 42.0: holds (95% intervals overlap)")
+    assert lines[2].endswith("ours: not evaluated")  # frontier missing
