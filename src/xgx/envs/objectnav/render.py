@@ -275,7 +275,8 @@ class HouseRenderer:
         self._portals = PortalGraph(house)
         self._geom_rooms = _rooms_touched(self._geom_xy, self._geom_radius, house)
         self._always = np.zeros(model.ngeom, bool)
-        self._always[: len(house.rooms) + 1] = True  # floors and ceiling: large, always in view
+        # floors and ceiling: large, never culled by the wedge (the room cull still applies)
+        self._always[: len(house.rooms) + 1] = True
         option.geomgroup[:] = 0
         option.geomgroup[0] = 1
         self.culling = True
