@@ -388,10 +388,8 @@ def ordering_lines(res: dict[str, dict[str, Any]]) -> list[str]:
             continue
         (a_lo, a_hi), (b_lo, b_hi) = a["success_ci95"], b["success_ci95"]
         overlap = a_hi >= b_lo and b_hi >= a_lo
-        if a["success"] < b["success"]:
-            verdict = "holds" + (" (95% intervals overlap)" if overlap else "")
-        else:
-            verdict = "**reversed**" + (" (95% intervals overlap)" if overlap else "")
+        verdict = "holds" if a["success"] < b["success"] else "**reversed**"
+        verdict += " (95% intervals overlap)" if overlap else ""
         lines.append(
             f"- {what}: paper {lo_paper} < {hi_paper}; ours {100 * a['success']:.1f} vs "
             f"{100 * b['success']:.1f}: {verdict}"
