@@ -24,7 +24,7 @@ cp runs/train/ppo/curve.csv "$OUT/curve_ppo.csv"
 cp runs/train/xgx/curve.csv "$OUT/curve_xgx.csv"
 ev() {  # name checkpoint exploit
   [ -s "$OUT/eval_$1.json" ] && return 0
-  $XGX eval --agent policy --agent-option checkpoint=$2 exploit=$3 --dataset "$DATASET" \
+  $XGX eval --agent policy --agent-option checkpoint=$2 exploit=$3 exploit_rules=paper --dataset "$DATASET" \
     --episodes "$EPISODES" --camera 128 --no-progress --out-dir runs/eval/finetune_$1 --json --trace \
     > "$OUT/eval_$1.json.tmp" && mv "$OUT/eval_$1.json.tmp" "$OUT/eval_$1.json"
 }

@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
 # The commands behind results/objectnav/il/ and results/objectnav/experts/ (issue 5), from the
-# repo root on 2 CPU cores. Wall times here: dataset 70 s; demonstrations ~90 min (2 processes);
-# behaviour cloning see results/objectnav/il/summary.json; each 200-episode evaluation ~10 min.
+# repo root on 2 CPU cores. Every evaluation with an exploit module uses the paper's rules
+# (exploit_rules=paper), as when these results were measured. Wall times here: dataset 70 s;
+# demonstrations ~90 min (2 processes); behaviour cloning see results/objectnav/il/summary.json;
+# each 200-episode evaluation ~10 min.
 # Every step resumes: rerunning the script continues where it stopped.
 set -euo pipefail
 export MUJOCO_GL=egl
@@ -16,10 +18,13 @@ mkdir -p "$OUT" results/objectnav/experts
 # the experts on 200 validation episodes (camera 128x128, the demonstrations' camera)
 for agent in frontier shortest_path; do
   $XGX eval --agent $agent --split val --episodes 200 --camera 128 --no-progress \
+    $( [ $agent = frontier ] && echo --agent-option exploit_rules=paper ) \
     --out-dir runs/eval/${agent}_val200_128 --json > results/objectnav/experts/${agent}_val200.json
 done
 
 # 2600 training episodes from 520 training houses; frontier demonstrations of the first $EPISODES
+# (recorded when the frontier expert's exploit module had the paper's rules, now
+# exploit_rules=paper; `xgx demos` records with the module's current defaults)
 [ -f "$DATA" ] || $XGX dataset make --split train --houses 520 --episodes-per-house 5 --out "$DATA"
 $XGX demos --expert frontier --dataset "$DATA" --camera 128 --episodes "$EPISODES" \
   --out-dir "$DEMOS" --jobs 2
@@ -32,12 +37,12 @@ cp "$RUN/curve.png" "$RUN/curve.csv" "$OUT/"
 
 # the IL agent on 200 validation episodes, alone and with the exploit module (delta 2.5 m)
 for exploit in false true; do
-  $XGX eval --agent policy --agent-option checkpoint=$RUN/latest.pt exploit=$exploit \
+  $XGX eval --agent policy --agent-option checkpoint=$RUN/latest.pt exploit=$exploit exploit_rules=paper \
     --split val --episodes 200 --camera 128 --no-progress \
     --out-dir runs/eval/il_exploit_${exploit}_val200 --json > "$OUT/eval_exploit_${exploit}.json"
 done
 # ... and with the exploit module alone allowed to call STOP (as in the frontier demonstrations)
-$XGX eval --agent policy --agent-option checkpoint=$RUN/latest.pt exploit=true explorer_stop=false \
+$XGX eval --agent policy --agent-option checkpoint=$RUN/latest.pt exploit=true explorer_stop=false exploit_rules=paper \
   --split val --episodes 200 --camera 128 --no-progress \
   --out-dir runs/eval/il_exploit_true_nostop_val200 --json > "$OUT/eval_exploit_true_explorer_stop_false.json"
 
@@ -50,6 +55,6 @@ $XGX il --demos "$DEMOS" --run-dir "$ALL" --epochs ${IL_EPOCHS:-10} --threads 2 
 cp "$ALL/curve.png" "$ALL/curve.csv" "$OUT/all_demos/"
 for opts in "exploit=true" "exploit=true explorer_stop=false" "exploit=false"; do
   name=$(echo "$opts" | sed 's/exploit=true explorer_stop=false/exploit_true_explorer_stop_false/; s/=/_/g')
-  $XGX eval --agent policy --agent-option checkpoint=$ALL/latest.pt $opts --split val --episodes 200 \
+  $XGX eval --agent policy --agent-option checkpoint=$ALL/latest.pt $opts exploit_rules=paper --split val --episodes 200 \
     --camera 128 --no-progress --out-dir runs/eval/ilall_$name --json > "$OUT/all_demos/eval_$name.json"
 done

@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
 # The commands behind every number in results/objectnav/segmenter.json (run from the repo root).
+# The last-mile comparisons use the exploit module's paper rules, as when they were measured.
 # CPU only, one torch thread; check `uptime` first: the machine is shared. Training took about
 # 20 minutes of wall time here (2 shared cores), the evaluation about as long.
 set -euo pipefail
@@ -15,17 +16,17 @@ $XGX segmenter train --frames.houses 100 --frames.frames-per-house 40 --optim.st
 # 600 frames of validation houses 1000000-1000049 + 200 last-mile episodes of the same houses,
 # each run with ground-truth and with learned semantics (camera 128x128, the training resolution)
 $XGX segmenter eval --checkpoint results/objectnav/segmenter_rednet_lite_128.pt \
-  --lastmile-episodes 200 --lastmile-houses 50 --no-progress \
+  --lastmile-episodes 200 --lastmile-houses 50 --exploit-rules paper --no-progress \
   --out results/objectnav/segmenter.json --examples-png results/objectnav/segmenter_examples.png
 # the same checkpoint and episodes with stricter masks: confidence threshold 0.7 / 0.9, and
 # predicted regions under 32 pixels dropped (the phase switch and the exploit module unchanged)
 for t in 0.7 0.9; do
   $XGX segmenter eval --checkpoint results/objectnav/segmenter_rednet_lite_128.pt --threshold $t \
-    --lastmile-episodes 200 --lastmile-houses 50 --no-progress --examples 0 \
+    --lastmile-episodes 200 --lastmile-houses 50 --exploit-rules paper --no-progress --examples 0 \
     --out results/objectnav/segmenter_threshold$t.json
 done
 for t in 0.5 0.9; do
   $XGX segmenter eval --checkpoint results/objectnav/segmenter_rednet_lite_128.pt --threshold $t \
-    --min-component-pixels 32 --lastmile-episodes 200 --lastmile-houses 50 --no-progress \
+    --min-component-pixels 32 --lastmile-episodes 200 --lastmile-houses 50 --exploit-rules paper --no-progress \
     --examples 0 --out results/objectnav/segmenter_threshold${t}_min32.json
 done

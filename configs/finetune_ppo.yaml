@@ -15,6 +15,8 @@ actor_lr: 2.5e-5
 critic_warmup_updates: 60
 actor_ramp_updates: 60
 delta_m: 2.5
+# the exploit rules these runs were trained with (the defaults before the last-mile study)
+exploit_rules: paper
 ckpt_every: 10
 run_dir: runs/train/ppo
 threads: 1

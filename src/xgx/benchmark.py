@@ -137,8 +137,16 @@ def training_stages() -> list[Stage]:
     ]
 
 
+EXPLOIT_RULES = "paper"
+"""The exploit module's rules of every row with one (`xgx.exploit.module.exploit_config`): the
+paper's, which every row and its training were measured with; the module's defaults since the
+last-mile study (results/objectnav/exploit_v6) would need the rows re-run."""
+
+
 def _policy(ckpt: str, exploit: bool, segmenter: str | None = None) -> tuple[str, ...]:
     opts = [f"checkpoint={ckpt}", f"exploit={'true' if exploit else 'false'}"]
+    if exploit:
+        opts.append(f"exploit_rules={EXPLOIT_RULES}")
     if segmenter is not None:
         # the strictest masks measured (docs/perception.md): in whole episodes a false positive
         # anywhere fires the switch, so precision matters more than on last-mile starts
@@ -190,7 +198,7 @@ def methods() -> list[Method]:
         Method(
             "frontier",
             "frontier exploration (classical)",
-            ("--agent", "frontier"),
+            ("--agent", "frontier", "--agent-option", f"exploit_rules={EXPLOIT_RULES}"),
             f"{bench}/eval_frontier.json",
             "runs/eval/bench_frontier",
             "none",

@@ -99,6 +99,9 @@ class TrainConfig:
     """updates over which the actor's learning rate ramps from 0 to actor_lr"""
     delta_m: float = 2.5
     """switch distance of the exploit module (xgx mode)"""
+    exploit_rules: str = "default"
+    """the exploit module's rules in xgx mode: 'default' or 'paper'
+    (`xgx.exploit.module.exploit_config`)"""
     sync_fraction: float = 0.6
     """DD-PPO preemption: stop collecting once this fraction of processes finished (1: never)"""
     min_rollout_fraction: float = 0.25
@@ -127,6 +130,7 @@ def _make_env(cfg: TrainConfig, seed: int) -> Callable[[], Any]:
         from xgx.agents.guided import GuidedObjectNav
         from xgx.envs.objectnav import dataset as ds
         from xgx.envs.objectnav.env import ObjectNavEnv
+        from xgx.exploit.module import exploit_config
         from xgx.exploit.switch import SwitchConfig
 
         path = cfg.dataset or str(ds.default_split(cfg.split))
@@ -137,7 +141,10 @@ def _make_env(cfg: TrainConfig, seed: int) -> Callable[[], Any]:
             episode_order="random",
         )
         return GuidedObjectNav(
-            env, propose=cfg.mode == "xgx", switch=SwitchConfig(delta_m=cfg.delta_m)
+            env,
+            propose=cfg.mode == "xgx",
+            switch=SwitchConfig(delta_m=cfg.delta_m),
+            exploit=exploit_config(cfg.exploit_rules),
         )
 
     return make

@@ -111,13 +111,12 @@ def test_summary_intervals_stay_inside_the_metric_range() -> None:
 
 
 def test_trace_keeps_the_exploit_planners_goal_distance(tmp_path: Path) -> None:
-    """On a last-mile start the exploit module acts: its distance to the nearest goal point is
-    traced on exploit steps (inf elsewhere), and the STOP it called was within the stop
-    distance."""
+    """On a last-mile start the exploit module acts: its goal distance is traced on exploit
+    steps (inf elsewhere), and the STOP it called was within the stop distance."""
     from xgx.agents.registry import make_agent
     from xgx.envs.objectnav.env import ObjectNavEnv
     from xgx.eval.objectnav import run_episode
-    from xgx.exploit.module import ExploitConfig
+    from xgx.exploit.module import CALIBRATED_STOP_DISTANCE_M, ExploitConfig
 
     episodes, goals = ds.make_episodes("val", 1, 1, ds.SamplingRules(last_mile=True))
     path = tmp_path / "lastmile.json.gz"
@@ -133,7 +132,7 @@ def test_trace_keeps_the_exploit_planners_goal_distance(tmp_path: Path) -> None:
     assert "exploit" in trace.phase
     assert record["stopped_by"] == "exploit"
     cfg = ExploitConfig()
-    stop_m = cfg.stop_distance_by_category_m.get(
-        record["object_category"], cfg.planner.stop_distance_m
-    )
-    assert trace.exploit_goal_distance_m[-1] <= stop_m
+    table = CALIBRATED_STOP_DISTANCE_M[cfg.stop_measure]  # the defaults' table
+    stop_m = table.get(record["object_category"], cfg.planner.stop_distance_m)
+    # the STOP rule's distance (to the goal object's box) and the dead-end STOP's slack
+    assert trace.exploit_goal_distance_m[-1] <= stop_m + cfg.planner.dead_end_stop_m

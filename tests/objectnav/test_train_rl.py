@@ -50,10 +50,16 @@ def run_xgx(args: list[str], nproc: int = 1, **kw: object) -> subprocess.Complet
 def test_two_processes_stay_identical_and_match_one_process(
     small_dataset: str, tmp_path: Path
 ) -> None:
-    """2 processes x 1 env (gloo) vs 1 process x 2 envs on the same episodes and samples."""
-    two = run_xgx(tiny_args(small_dataset, tmp_path / "two", num_envs=1), nproc=2)
+    """2 processes x 1 env (gloo) vs 1 process x 2 envs on the same episodes and samples.
+
+    On the exploit module's paper rules: with the default rules every step of the first two
+    updates is a teacher step, and Adam turns the gradients' reduction-order noise into up to
+    4e-6 on 31 of 262144 weights whose gradient is ~0 (same episodes, gradient norms equal to 6
+    digits), above this test's float tolerance; the DD-PPO machinery under test is the same."""
+    rules = ["--exploit-rules", "paper"]
+    two = run_xgx(tiny_args(small_dataset, tmp_path / "two", num_envs=1) + rules, nproc=2)
     assert two.returncode == 0, two.stderr[-2000:]
-    one = run_xgx(tiny_args(small_dataset, tmp_path / "one", num_envs=2))
+    one = run_xgx(tiny_args(small_dataset, tmp_path / "one", num_envs=2) + rules)
     assert one.returncode == 0, one.stderr[-2000:]
     d0 = json.loads((tmp_path / "two" / "digests_rank0.json").read_text())
     d1 = json.loads((tmp_path / "two" / "digests_rank1.json").read_text())
@@ -64,6 +70,9 @@ def test_two_processes_stay_identical_and_match_one_process(
         torch.testing.assert_close(b["model"][key], value, rtol=1e-4, atol=1e-6)
     assert a["progress"]["frames"] == b["progress"]["frames"] == 48
     assert b["curve"][-1]["episodes"] == a["curve"][-1]["episodes"]
+    for row_a, row_b in zip(a["curve"], b["curve"], strict=True):  # the same samples
+        assert row_a["teacher_fraction"] == row_b["teacher_fraction"]
+        assert row_a["grad_norm"] == pytest.approx(row_b["grad_norm"], rel=1e-5)
 
 
 @pytest.mark.timeout(300)

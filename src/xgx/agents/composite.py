@@ -19,7 +19,12 @@ from typing import Any, Protocol
 import numpy as np
 
 from xgx.exploit.camera import PinholeCamera
-from xgx.exploit.module import ExploitConfig, ExploitModule, parse_stop_distances
+from xgx.exploit.module import (
+    ExploitConfig,
+    ExploitModule,
+    exploit_config,
+    parse_stop_distances,
+)
 from xgx.exploit.switch import PhaseSwitch, SwitchConfig
 from xgx.perception.interface import Segmenter
 
@@ -199,11 +204,13 @@ def tilt_of(env: Any) -> TiltTracker:
 def exploit_lastmile(env: Any, **options: Any) -> CompositeAgent:
     """`--agent exploit_lastmile`: the exploit module with a turning explorer. Options:
     the fields of `SwitchConfig`, `ExploitConfig` and `PlannerConfig` by name (`delta_m`,
-    `min_goal_fraction`, `stop_distance_m`, `forward_cone_rad`, ...), and `stop_distances`
-    ('fixed', the default: `stop_distance_m` for every category; 'calibrated': the per-category
-    table; or 'bed=1.0,chair=1.05,...', see `xgx.exploit.module.parse_stop_distances`)."""
+    `min_goal_fraction`, `stop_measure`, `stop_distance_m`, `forward_cone_rad`, ...),
+    `stop_distances` ('calibrated', the default: the per-category table of the stop measure;
+    'fixed': `stop_distance_m` for every category; or 'bed=1.0,chair=1.05,...', see
+    `xgx.exploit.module.parse_stop_distances`) and `exploit_rules` ('default', or 'paper': start
+    from the paper's rules, `xgx.exploit.module.paper_exploit_config`, before the other options)."""
     switch = SwitchConfig()
-    exploit = ExploitConfig()
+    exploit = exploit_config(str(options.pop("exploit_rules", "default")))
     for key, value in options.items():
         if key == "stop_distances":
             exploit.stop_distance_by_category_m = parse_stop_distances(str(value))

@@ -26,7 +26,7 @@ from scipy import ndimage
 from xgx.agents.composite import CompositeAgent, camera_of, tilt_of
 from xgx.exploit.camera import PinholeCamera, agent_pose, agent_to_episode, backproject
 from xgx.exploit.local_map import LocalMap
-from xgx.exploit.module import ExploitConfig
+from xgx.exploit.module import exploit_config
 from xgx.exploit.planner import MOVE_FORWARD, STOP, TURN_LEFT, PlannerConfig, plan
 from xgx.exploit.switch import SwitchConfig
 
@@ -68,7 +68,14 @@ class FrontierExplorer:
         self.camera = camera
         self.cfg = cfg or FrontierConfig()
         self.tilt_rad = tilt_rad
-        self.planner = PlannerConfig(stop_distance_m=0.3, window_margin_m=1.0)
+        # its own planner to reach frontiers, with the rules it recorded the demonstrations
+        # with (results/objectnav/il): the 50-degree cone, no dead-end STOP
+        self.planner = PlannerConfig(
+            stop_distance_m=0.3,
+            window_margin_m=1.0,
+            forward_cone_rad=math.radians(50.0),
+            dead_end_stop_m=0.0,
+        )
         self.map = LocalMap((0.0, 0.0), self.cfg.map_size_m, self.cfg.cell_m)
         self.free = np.zeros_like(self.map.obstacles)
         self.reached = np.zeros_like(self.map.obstacles)
@@ -187,14 +194,17 @@ class FrontierExplorer:
         return int(result.action)
 
 
-def frontier_expert(env: Any, delta_m: float = 5.0) -> CompositeAgent:
+def frontier_expert(
+    env: Any, delta_m: float = 5.0, exploit_rules: str = "default"
+) -> CompositeAgent:
     """`--agent frontier`: frontier exploration until the goal is seen within `delta_m`, then
-    the exploit module (ground-truth semantics)."""
+    the exploit module (ground-truth semantics; `exploit_rules` 'default' or 'paper', see
+    `xgx.exploit.module.exploit_config`)."""
     camera = camera_of(env)
     tilt = tilt_of(env)
     # ray range (heading-invariant) as when the demonstrations of results/objectnav/il were
     # recorded; the expert sees the goal from up to 5 m, where z-depth is farthest from range
     switch = SwitchConfig(delta_m=delta_m, exit_delta_m=delta_m + 0.5, distance="range")
-    exploit = ExploitConfig(map_size_m=2 * delta_m + 4.0, max_depth_m=delta_m + 1.0)
+    exploit = exploit_config(exploit_rules, map_size_m=2 * delta_m + 4.0, max_depth_m=delta_m + 1.0)
     explorer = FrontierExplorer(camera, tilt_rad=tilt.initial_rad)
     return CompositeAgent(explorer, camera, switch, exploit, tilt=tilt)

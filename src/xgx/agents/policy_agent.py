@@ -18,7 +18,7 @@ import numpy as np
 import torch
 
 from xgx.agents.composite import CompositeAgent, camera_of, tilt_of
-from xgx.exploit.module import ExploitConfig
+from xgx.exploit.module import exploit_config
 from xgx.exploit.switch import SwitchConfig
 from xgx.policy.actor_critic import RecurrentActorCritic
 from xgx.policy.objectnav_net import PolicyConfig, build_objectnav_policy
@@ -129,6 +129,7 @@ def policy_agent(
     segmenter: str | None = None,
     threshold: float = 0.5,
     min_component_pixels: int = 0,
+    exploit_rules: str = "default",
 ) -> PolicyExplorer | CompositeAgent:
     """`--agent policy`: options `checkpoint` (path), `exploit` (decomposition at inference),
     `deterministic` (argmax), `seed` (sampling), `delta_m` (the switch distance),
@@ -137,7 +138,8 @@ def policy_agent(
     environment gains nothing from more, and several evaluations side by side lose a lot),
     `segmenter` (with `exploit`: the switch and the exploit module see the goal through this
     learned segmenter checkpoint, or an external `module:factory`, instead of the simulator's
-    labels; `threshold` and `min_component_pixels` as `xgx segmenter eval`)."""
+    labels; `threshold` and `min_component_pixels` as `xgx segmenter eval`), `exploit_rules`
+    ('default' or 'paper': `xgx.exploit.module.exploit_config`)."""
     if policy is None:  # the `xgx eval` path; a trainer passing its policy keeps its threads
         torch.set_num_threads(int(threads))
         if checkpoint is None:
@@ -161,7 +163,7 @@ def policy_agent(
         explorer,
         camera_of(env),
         SwitchConfig(delta_m=delta_m),
-        ExploitConfig(),
+        exploit_config(exploit_rules),
         segmenter=goal_source,
         tilt=tilt_of(env),
     )

@@ -85,6 +85,9 @@ class SegmenterEvalConfig:
     """validation houses the last-mile episodes are drawn from"""
     lastmile_seed: int = 0
     """episode sampling seed"""
+    exploit_rules: str = "default"
+    """the last-mile agent's exploit rules: 'default' or 'paper'
+    (`xgx.exploit.module.exploit_config`)"""
     examples: int = 6
     """validation frames in the PNG"""
     examples_png: str | None = "results/objectnav/segmenter_examples.png"
@@ -195,7 +198,7 @@ def lastmile_comparison(
         "learned": learned,
     }
     for name, segmenter in segmenters.items():
-        agent = with_segmenter(exploit_lastmile(env), segmenter)
+        agent = with_segmenter(exploit_lastmile(env, exploit_rules=cfg.exploit_rules), segmenter)
         with Progress(
             console=Console(stderr=True), transient=True, disable=not cfg.progress
         ) as bar:
