@@ -227,7 +227,8 @@ def lastmile_comparison(
             f"SamplingRules(last_mile=True), seed={cfg.lastmile_seed}, renderer={width}x{height})"
             f"[:{cfg.lastmile_episodes}]"
         ),
-        "agent": "exploit_lastmile (ScanExplorer + switch + exploit module), default options",
+        "agent": "exploit_lastmile (ScanExplorer + switch + exploit module), "
+        f"exploit_rules={cfg.exploit_rules}",
         "ground_truth": {k: v for k, v in summarize(records["ground_truth"]).items() if k in keep},
         "learned": {k: v for k, v in summarize(records["learned"]).items() if k in keep},
         "paired": {
