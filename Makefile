@@ -44,6 +44,7 @@ demo-minigrid: $(STAMP)
 lint: $(STAMP)
 	$(BIN)/ruff check src tests benchmarks
 	$(BIN)/ruff format --check src tests benchmarks
+	$(BIN)/lint-imports --no-cache  # the layer contract (pyproject.toml [tool.importlinter])
 
 types: $(STAMP)
 	$(BIN)/mypy

@@ -9,7 +9,7 @@ import pytest
 import torch
 
 from xgx.cli import main as cli_main
-from xgx.train_minigrid import RunConfig, build_policy, load_checkpoint, train_run
+from xgx.train.minigrid import RunConfig, build_policy, load_checkpoint, train_run
 
 TINY = dict(num_envs=4, num_steps=64, eval_episodes=0, tensorboard=False)
 

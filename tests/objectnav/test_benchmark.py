@@ -8,7 +8,7 @@ from typing import Any
 
 import pytest
 
-from xgx import benchmark
+from xgx.bench import benchmark
 
 
 def _summary(success: float, n: int = 4) -> dict[str, Any]:

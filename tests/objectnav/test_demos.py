@@ -8,8 +8,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from xgx.demos import DemosConfig, chunk_path, load_demos, record
 from xgx.envs.objectnav.env import ObjectNavEnv
+from xgx.train.demos import DemosConfig, chunk_path, load_demos, record
 
 
 def config(small_dataset: str, out: Path, **kw: object) -> DemosConfig:

@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 import torch
 
-from xgx.demos import DemosConfig, record
 from xgx.envs.objectnav.env import ObjectNavEnv
 from xgx.eval.objectnav import run_episode
-from xgx.train_il import ILConfig, main, train
+from xgx.train.demos import DemosConfig, record
+from xgx.train.il import ILConfig, main, train
 
 
 @pytest.fixture(scope="module")

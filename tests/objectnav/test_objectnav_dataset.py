@@ -10,9 +10,10 @@ import numpy as np
 import pytest
 
 from xgx.envs.objectnav import dataset as ds
-from xgx.envs.objectnav.house import CATEGORY_ID
-from xgx.envs.objectnav.render import HouseRenderer, camera_preset
+from xgx.envs.objectnav.render import HouseRenderer
 from xgx.envs.objectnav.scene import load_scene
+from xgx.task.camera import camera_preset
+from xgx.task.spec import CATEGORY_ID
 
 
 def test_episodes_follow_sampling_rules(small_dataset: str) -> None:

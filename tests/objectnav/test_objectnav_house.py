@@ -4,8 +4,9 @@ from __future__ import annotations
 
 from collections import Counter
 
-from xgx.envs.objectnav.house import CATEGORIES, generate_house
+from xgx.envs.objectnav.house import generate_house
 from xgx.envs.objectnav.scene import build_scene
+from xgx.task.spec import CATEGORIES
 
 ALLOWED_ROOMS = {
     "bed": {"bedroom"},

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from xgx.eval import metrics
+from xgx.task import metrics
 
 
 def test_spl_soft_spl_scov() -> None:

@@ -8,15 +8,8 @@ import numpy as np
 from conftest import hand_made_house
 
 from xgx.envs.objectnav.house import Door, Rect
-from xgx.envs.objectnav.navigation import (
-    AGENT_RADIUS_M,
-    MOVE_FORWARD,
-    TURN_LEFT,
-    Motion,
-    Pose,
-    build_nav_grid,
-    step_pose,
-)
+from xgx.envs.objectnav.navigation import Pose, build_nav_grid, step_pose
+from xgx.task.spec import AGENT_RADIUS_M, MOVE_FORWARD, TURN_LEFT, Motion
 
 # two 4 x 4 m rooms side by side; a doorway in the x = 4 wall for y in [2.5, 3.5]
 ROOMS = [Rect(0.0, 0.0, 4.0, 4.0), Rect(4.0, 0.0, 8.0, 4.0)]

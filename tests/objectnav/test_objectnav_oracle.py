@@ -11,9 +11,10 @@ import pytest
 
 from xgx.agents.shortest_path import oracle_poses
 from xgx.envs.objectnav import dataset as ds
-from xgx.envs.objectnav.navigation import Motion, Pose
+from xgx.envs.objectnav.navigation import Pose
 from xgx.envs.objectnav.scene import load_scene
-from xgx.eval import metrics
+from xgx.task import metrics
+from xgx.task.spec import Motion
 
 
 @pytest.mark.parametrize(

@@ -9,8 +9,10 @@ import pytest
 from conftest import box_object, hand_made_house
 from matplotlib.path import Path
 
-from xgx.envs.objectnav.house import CATEGORY_ID, WALL_HALF_THICKNESS_M, Rect, generate_house
-from xgx.envs.objectnav.render import Camera, HouseRenderer, camera_preset
+from xgx.envs.objectnav.house import WALL_HALF_THICKNESS_M, Rect, generate_house
+from xgx.envs.objectnav.render import HouseRenderer
+from xgx.task.camera import Camera, camera_preset
+from xgx.task.spec import CATEGORY_ID
 
 ROOM = Rect(0.0, 0.0, 4.0, 4.0)
 WALL_FACE_X = ROOM.x1 - WALL_HALF_THICKNESS_M  # inner face of the +x wall

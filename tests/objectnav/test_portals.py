@@ -11,7 +11,8 @@ from conftest import box_object, hand_made_house
 
 from xgx.envs.objectnav.house import Door, Rect, generate_house
 from xgx.envs.objectnav.portals import PortalGraph, intersect, segment_arc
-from xgx.envs.objectnav.render import HouseRenderer, camera_preset
+from xgx.envs.objectnav.render import HouseRenderer
+from xgx.task.camera import camera_preset
 
 FULL = (-math.pi, 2 * math.pi)
 

@@ -70,8 +70,9 @@ def test_replay_re_renders_what_the_agent_saw(small_dataset: str, tmp_path: Path
     """`xgx eval --trace` then `xgx objectnav replay`: the replayed frames are the observations
     of the evaluated episode, bit for bit, and the PNG and MP4 are written."""
     from xgx.envs.objectnav.env import ObjectNavEnv
-    from xgx.eval import objectnav, viewer
+    from xgx.eval import objectnav
     from xgx.eval.trace import EpisodeTrace
+    from xgx.eval.viewer import replay as viewer
 
     out = tmp_path / "eval"
     args = ["--agent", "shortest_path", "--dataset", small_dataset, "--episodes", "1"]

@@ -16,8 +16,8 @@ import torch
 
 from xgx.algo.distributed import Distributed
 from xgx.algo.storage import RolloutStorage
-from xgx.train import TrainConfig, actor_lr_at, main
-from xgx.train_bench import xgx_command
+from xgx.bench.train import xgx_command
+from xgx.train.rl import TrainConfig, actor_lr_at, main
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -169,7 +169,7 @@ def test_a_preempted_rollout_is_a_prefix_view() -> None:
 
 
 def test_yaml_config_gives_defaults_and_flags_override(tmp_path: Path) -> None:
-    from xgx.train import load_config
+    from xgx.train.rl import load_config
 
     cfg_file = tmp_path / "c.yaml"
     cfg_file.write_text("mode: ppo\nnum_envs: 3\nppo:\n  epochs: 5\n")

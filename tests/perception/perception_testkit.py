@@ -11,9 +11,9 @@ import os
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-from xgx.perception.frames import FrameConfig, Frames, render_frames  # noqa: E402
+from xgx.envs.objectnav.frames import FrameConfig, Frames, render_frames  # noqa: E402
 from xgx.perception.model import ModelConfig  # noqa: E402
-from xgx.perception.train import OptimConfig, TrainConfig  # noqa: E402
+from xgx.train.segmenter import OptimConfig, TrainConfig  # noqa: E402
 
 TINY_FRAMES = FrameConfig(
     houses=1, frames_per_house=4, width=32, height=32, object_fraction=1.0, distance_m=(0.5, 2.0)

@@ -7,19 +7,11 @@ import math
 import numpy as np
 import pytest
 
-from xgx.envs.objectnav.house import (
-    CATEGORIES,
-    CATEGORY_ID,
-    FURNITURE,
-    House,
-    HouseObject,
-    Part,
-    Rect,
-    Room,
-    wall_parts,
-)
-from xgx.envs.objectnav.render import Camera, HouseRenderer
+from xgx.envs.objectnav.house import FURNITURE, House, HouseObject, Part, Rect, Room, wall_parts
+from xgx.envs.objectnav.render import HouseRenderer
 from xgx.perception.labels import CLASS_NAMES, NUM_CLASSES, OTHER, to_category, to_class
+from xgx.task.camera import Camera
+from xgx.task.spec import CATEGORIES, CATEGORY_ID
 
 
 def one_object_house(category: str | None) -> House:

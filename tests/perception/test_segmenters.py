@@ -14,7 +14,7 @@ from xgx.envs.objectnav import dataset as ds
 from xgx.envs.objectnav.env import ObjectNavEnv
 from xgx.perception.external import Detection, DetectorSegmenter, load_segmenter
 from xgx.perception.segmenter import GroundTruthSegmenter, LearnedSegmenter
-from xgx.perception.train import train
+from xgx.train.segmenter import train
 
 
 @pytest.fixture(scope="module")

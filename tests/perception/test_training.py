@@ -13,7 +13,7 @@ from perception_testkit import tiny_config, tiny_frames
 from xgx.perception.labels import to_class
 from xgx.perception.model import ModelConfig, RedNetLite
 from xgx.perception.segmenter import LearnedSegmenter
-from xgx.perception.train import class_weights, learning_rate, make_batch, train
+from xgx.train.segmenter import class_weights, learning_rate, make_batch, train
 
 
 def test_network_shapes_and_stride_check() -> None:

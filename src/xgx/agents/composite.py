@@ -27,8 +27,7 @@ from xgx.exploit.module import (
 )
 from xgx.exploit.switch import PhaseSwitch, SwitchConfig
 from xgx.perception.interface import Segmenter
-
-LOOK_UP, LOOK_DOWN = 4, 5
+from xgx.task.spec import LOOK_DOWN, LOOK_UP, TaskSpec
 
 
 class Explorer(Protocol):
@@ -77,10 +76,13 @@ class CompositeAgent:
         exploit: ExploitConfig | None = None,
         segmenter: Segmenter | None = None,
         tilt: TiltTracker | None = None,
+        task: TaskSpec | None = None,
     ) -> None:
         self.explorer = explorer
         self.switch = PhaseSwitch(switch, camera)
-        self.exploit = ExploitModule(camera, exploit)
+        exploit = exploit or ExploitConfig()
+        # the module moves and stops the way the environment does
+        self.exploit = ExploitModule(camera, exploit if task is None else exploit.for_task(task))
         self.segmenter = segmenter
         self.tilt = tilt or TiltTracker()
         self.teacher = False
@@ -195,8 +197,15 @@ def camera_of(env: Any) -> PinholeCamera:
     return PinholeCamera.from_spec(env.unwrapped.camera)
 
 
+def task_of(env: Any) -> TaskSpec:
+    """The task spec an environment declares (`env.unwrapped.task`)."""
+    task = env.unwrapped.task
+    assert isinstance(task, TaskSpec), f"{type(env.unwrapped).__name__}.task is not a TaskSpec"
+    return task
+
+
 def tilt_of(env: Any) -> TiltTracker:
-    motion = env.unwrapped.motion
+    motion = task_of(env).motion
     initial = float(env.unwrapped.camera.tilt_rad)
     return TiltTracker(initial, float(motion.tilt_step_rad), float(motion.max_tilt_rad), initial)
 
@@ -222,4 +231,35 @@ def exploit_lastmile(env: Any, **options: Any) -> CompositeAgent:
             setattr(exploit, key, type(getattr(exploit, key))(value))
         else:
             raise ValueError(f"exploit_lastmile: unknown option {key!r}")
-    return CompositeAgent(ScanExplorer(), camera_of(env), switch, exploit, tilt=tilt_of(env))
+    return CompositeAgent(
+        ScanExplorer(), camera_of(env), switch, exploit, tilt=tilt_of(env), task=task_of(env)
+    )
+
+
+def with_segmenter(agent: Any, segmenter: Segmenter) -> Any:
+    """Give a `CompositeAgent` its goal mask from `segmenter` (returns the agent)."""
+    agent.segmenter = segmenter
+    return agent
+
+
+def exploit_lastmile_learned(
+    env: Any,
+    checkpoint: str | None = None,
+    segmenter: str | None = None,
+    threshold: float = 0.5,
+    min_component_pixels: int = 0,
+    **options: Any,
+) -> Any:
+    """`--agent exploit_lastmile_learned`: `exploit_lastmile` whose goal mask comes from
+    `segmenter.predict(rgb, depth)`. Options: `checkpoint=PATH.pt` (the learned segmenter) or
+    `segmenter=module:factory` (an external one, `xgx.perception.external`), `threshold`
+    (confidence), `min_component_pixels` (drop smaller regions of the learned mask), and every
+    option of `exploit_lastmile`."""
+    from xgx.perception.external import load_segmenter  # torch, only for this agent
+
+    if (checkpoint is None) == (segmenter is None):
+        raise ValueError("exploit_lastmile_learned: give exactly one of checkpoint= or segmenter=")
+    spec = checkpoint if checkpoint is not None else str(segmenter)
+    return with_segmenter(
+        exploit_lastmile(env, **options), load_segmenter(spec, threshold, min_component_pixels)
+    )

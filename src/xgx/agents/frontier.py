@@ -23,12 +23,13 @@ from typing import Any
 import numpy as np
 from scipy import ndimage
 
-from xgx.agents.composite import CompositeAgent, camera_of, tilt_of
+from xgx.agents.composite import CompositeAgent, camera_of, task_of, tilt_of
 from xgx.exploit.camera import PinholeCamera, agent_pose, agent_to_episode, backproject
 from xgx.exploit.local_map import LocalMap
 from xgx.exploit.module import exploit_config
-from xgx.exploit.planner import MOVE_FORWARD, STOP, TURN_LEFT, PlannerConfig, plan
+from xgx.exploit.planner import PlannerConfig, plan
 from xgx.exploit.switch import SwitchConfig
+from xgx.task.spec import MOVE_FORWARD, STOP, TURN_LEFT, TaskSpec
 
 
 @dataclass
@@ -63,7 +64,11 @@ class FrontierExplorer:
     """Goes to the nearest frontier of its depth map; see the module docstring."""
 
     def __init__(
-        self, camera: PinholeCamera, cfg: FrontierConfig | None = None, tilt_rad: float = 0.0
+        self,
+        camera: PinholeCamera,
+        cfg: FrontierConfig | None = None,
+        tilt_rad: float = 0.0,
+        task: TaskSpec | None = None,
     ) -> None:
         self.camera = camera
         self.cfg = cfg or FrontierConfig()
@@ -76,6 +81,8 @@ class FrontierExplorer:
             forward_cone_rad=math.radians(50.0),
             dead_end_stop_m=0.0,
         )
+        if task is not None:
+            self.planner = self.planner.for_task(task)
         self.map = LocalMap((0.0, 0.0), self.cfg.map_size_m, self.cfg.cell_m)
         self.free = np.zeros_like(self.map.obstacles)
         self.reached = np.zeros_like(self.map.obstacles)
@@ -206,5 +213,6 @@ def frontier_expert(
     # recorded; the expert sees the goal from up to 5 m, where z-depth is farthest from range
     switch = SwitchConfig(delta_m=delta_m, exit_delta_m=delta_m + 0.5, distance="range")
     exploit = exploit_config(exploit_rules, map_size_m=2 * delta_m + 4.0, max_depth_m=delta_m + 1.0)
-    explorer = FrontierExplorer(camera, tilt_rad=tilt.initial_rad)
-    return CompositeAgent(explorer, camera, switch, exploit, tilt=tilt)
+    task = task_of(env)
+    explorer = FrontierExplorer(camera, tilt_rad=tilt.initial_rad, task=task)
+    return CompositeAgent(explorer, camera, switch, exploit, tilt=tilt, task=task)

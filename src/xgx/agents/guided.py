@@ -19,7 +19,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from xgx.agents.composite import CompositeAgent, NullExplorer, camera_of, tilt_of
+from xgx.agents.composite import CompositeAgent, NullExplorer, camera_of, task_of, tilt_of
 from xgx.exploit.module import ExploitConfig
 from xgx.exploit.switch import SwitchConfig
 
@@ -46,6 +46,7 @@ class GuidedObjectNav(gym.Wrapper):
             switch or SwitchConfig(),
             exploit or ExploitConfig(),
             tilt=tilt_of(env),
+            task=task_of(env),
         )
         spaces = dict(env.observation_space.spaces)  # type: ignore[attr-defined]
         if not keep_semantic:

@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from xgx.agents.composite import CompositeAgent, camera_of, tilt_of
+from xgx.agents.composite import CompositeAgent, camera_of, task_of, tilt_of
 from xgx.exploit.module import exploit_config
 from xgx.exploit.switch import SwitchConfig
 from xgx.policy.actor_critic import RecurrentActorCritic
@@ -166,4 +166,5 @@ def policy_agent(
         exploit_config(exploit_rules),
         segmenter=goal_source,
         tilt=tilt_of(env),
+        task=task_of(env),
     )

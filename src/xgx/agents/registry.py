@@ -26,7 +26,7 @@ AGENTS: dict[str, str] = {
     "shortest_path": "xgx.agents.shortest_path:ShortestPathAgent",
     "random": "xgx.agents.registry:RandomAgent",
     "forward": "xgx.agents.registry:ForwardAgent",
-    "exploit_lastmile_learned": "xgx.perception.lastmile:exploit_lastmile_learned",
+    "exploit_lastmile_learned": "xgx.agents.composite:exploit_lastmile_learned",
     "exploit_lastmile": "xgx.agents.composite:exploit_lastmile",
     "frontier": "xgx.agents.frontier:frontier_expert",
     "policy": "xgx.agents.policy_agent:policy_agent",

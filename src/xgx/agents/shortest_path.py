@@ -18,17 +18,8 @@ from typing import Any
 
 import numpy as np
 
-from xgx.envs.objectnav.navigation import (
-    MOVE_FORWARD,
-    STOP,
-    TURN_LEFT,
-    TURN_RIGHT,
-    Motion,
-    NavGrid,
-    Pose,
-    step_pose,
-    wrap_angle,
-)
+from xgx.envs.objectnav.navigation import NavGrid, Pose, step_pose
+from xgx.task.spec import MOVE_FORWARD, STOP, TURN_LEFT, TURN_RIGHT, Motion, wrap_angle
 
 N_HEADINGS = 12
 FINAL_APPROACH_M = 1.0

@@ -33,11 +33,12 @@ from collections.abc import Iterable
 from typing import Any
 
 from xgx.eval.trace import STOP_NEAR_M
+from xgx.exploit.switch import SwitchConfig
+from xgx.task.spec import MAX_STEPS
 
-MAX_STEPS = 500
 RIGHT_AWAY_STEPS = 12
 LOOP_FRACTION = 0.5
-DELTA_M = 2.5
+DELTA_M = SwitchConfig().delta_m
 
 CLASSES = (
     "stopped_right_away",

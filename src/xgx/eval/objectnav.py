@@ -25,8 +25,9 @@ from xgx.agents.registry import Agent, factory, make_agent
 from xgx.agents.shortest_path import oracle_poses
 from xgx.envs.objectnav import dataset as ds
 from xgx.envs.objectnav.env import ObjectNavEnv
-from xgx.eval import failures, metrics
+from xgx.eval import failures
 from xgx.eval.trace import Tracer, episode_facts
+from xgx.task import metrics
 from xgx.utils.hashing import file_sha256
 
 SUMMARY_KEYS = (

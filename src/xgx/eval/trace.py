@@ -1,5 +1,5 @@
 """Per-step traces of evaluated ObjectNav episodes, and the per-episode facts the failure
-classifier (`xgx.eval.failures`) and the episode viewer (`xgx.eval.viewer`) read from them.
+classifier (`xgx.eval.failures`) and the episode viewer (`xgx.eval.viewer.replay`) read from them.
 
 A trace holds, for every observation t = 0..T (T = number of actions):
 - `pose`: the agent's (x_m, y_m, yaw_rad, tilt_rad) in the house frame (x east, y north, yaw

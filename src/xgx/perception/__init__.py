@@ -1,9 +1,10 @@
 """f_semantic: goal segmentation for the phase switch and the exploit module.
 
-Modules: `labels` (render ids <-> network classes), `segmenter` (the `Segmenter` interface, the
-ground-truth pass-through, the learned segmenter), `model` (a RedNet-like RGB-D encoder-decoder),
-`frames` (labelled frames rendered in ObjectNav houses), `train` (`xgx segmenter train`),
-`evaluate` (`xgx segmenter eval`), `external` (the plug-in point for an external detector) and
-`lastmile` (the last-mile agent with a learned segmenter). The core never imports a simulator:
-only `frames`, `evaluate` and `lastmile` touch the ObjectNav task.
+Modules: `interface` (the `Segmenter` protocol), `labels` (render ids <-> network classes),
+`segmenter` (the ground-truth pass-through and the learned segmenter), `model` (a RedNet-like
+RGB-D encoder-decoder), `scores` (IoU, confusion, a segmenter's scores on frames) and `external`
+(the plug-in point for an external detector). It never imports a simulator: the labelled frames
+are rendered by `xgx.envs.objectnav.frames`, training is `xgx.train.segmenter`, evaluation
+`xgx.eval.segmenter`, and the last-mile agent with a learned segmenter is
+`xgx.agents.composite.exploit_lastmile_learned`.
 """

@@ -30,9 +30,9 @@ from typing import Any
 
 import numpy as np
 
-from xgx.envs.objectnav.house import CATEGORY_ID
 from xgx.perception.labels import OTHER
 from xgx.perception.segmenter import LearnedSegmenter, Segmenter
+from xgx.task.spec import CATEGORY_ID
 
 COCO_TO_OBJECTNAV: dict[str, str] = {
     "chair": "chair",

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from xgx.envs.objectnav.house import CATEGORIES
+from xgx.task.spec import CATEGORIES
 
 OTHER = -1
 """category id of every pixel that is not an ObjectNav category"""

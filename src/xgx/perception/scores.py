@@ -10,11 +10,11 @@ flatter the mean), over those present in the ground truth.
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 
-from xgx.perception.labels import CLASS_NAMES, NUM_CLASSES
+from xgx.perception.labels import CLASS_NAMES, NUM_CLASSES, to_class
 
 
 def confusion_matrix(target: np.ndarray, pred: np.ndarray) -> np.ndarray:
@@ -62,3 +62,33 @@ def json_safe(value: Any) -> Any:
     if isinstance(value, float) and math.isnan(value):
         return None
     return value
+
+
+class LabelledFrames(Protocol):
+    """Rendered frames with their labels (`xgx.envs.objectnav.frames.Frames`)."""
+
+    rgb: np.ndarray
+    depth_m: np.ndarray
+    semantic: np.ndarray
+
+    def __len__(self) -> int: ...
+
+    def subset(self, index: slice) -> LabelledFrames: ...
+
+
+class BatchSegmenter(Protocol):
+    def predict_batch(self, rgb: np.ndarray, depth: np.ndarray) -> np.ndarray: ...
+
+
+def evaluate_frames(
+    segmenter: BatchSegmenter, frames: LabelledFrames, batch_size: int = 32
+) -> dict[str, Any]:
+    """Scores (`scores.scores`) of `segmenter` on `frames`, with its confidence threshold."""
+    cm = np.zeros((NUM_CLASSES, NUM_CLASSES), np.int64)
+    for k in range(0, len(frames), batch_size):
+        part = frames.subset(slice(k, k + batch_size))
+        pred = segmenter.predict_batch(part.rgb, part.depth_m.astype(np.float32))
+        cm += confusion_matrix(to_class(part.semantic), to_class(pred))
+    out = scores(cm)
+    out["confusion"] = cm.tolist()
+    return out

@@ -26,8 +26,8 @@ from torch.nn import functional as F
 
 from xgx.policy.actor_critic import RecurrentActorCritic
 from xgx.policy.resnet import ResNetEncoder
+from xgx.task.spec import NUM_CATEGORIES
 
-NUM_CATEGORIES = 6
 NUM_ACTIONS = 6
 
 

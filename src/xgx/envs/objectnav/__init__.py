@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import gymnasium as gym
 
-from xgx.envs.objectnav.house import CATEGORIES, CATEGORY_ID
+from xgx.task.spec import CATEGORIES, CATEGORY_ID
 
 ENV_ID = "xgx/ObjectNav-v0"
 

@@ -38,8 +38,9 @@ import numpy as np
 import scipy.ndimage
 import tyro
 
-from xgx.envs.objectnav.house import CATEGORIES, CATEGORY_ID, GENERATOR_VERSION, scene_id
+from xgx.envs.objectnav.house import GENERATOR_VERSION, scene_id
 from xgx.envs.objectnav.scene import Scene, categories_in, load_scene
+from xgx.task.spec import CATEGORIES, CATEGORY_ID
 
 FORMAT = "xgx-objectnav-v1"
 SPLIT_SEEDS: dict[str, int] = {"train": 0, "val": 1_000_000, "test": 2_000_000}
@@ -479,7 +480,8 @@ def make_main(argv: list[str]) -> int:
     t0 = time.perf_counter()
     renderer = None
     if cfg.rules.last_mile:
-        from xgx.envs.objectnav.render import HouseRenderer, camera_preset
+        from xgx.envs.objectnav.render import HouseRenderer
+        from xgx.task.camera import camera_preset
 
         renderer = HouseRenderer(camera_preset("128"))
     episodes, goals = make_episodes(

@@ -16,23 +16,24 @@ import gymnasium as gym
 import numpy as np
 
 from xgx.envs.objectnav import dataset as ds
-from xgx.envs.objectnav.house import CATEGORIES, CATEGORY_ID
-from xgx.envs.objectnav.navigation import (
+from xgx.envs.objectnav.navigation import NavGrid, Pose, step_pose
+from xgx.envs.objectnav.render import Frame, HouseRenderer
+from xgx.envs.objectnav.scene import Scene, load_scene
+from xgx.task import metrics
+from xgx.task.camera import Camera, camera_preset
+from xgx.task.spec import (
     ACTION_NAMES,
+    CATEGORIES,
+    CATEGORY_ID,
+    MAX_STEPS,
     MOVE_FORWARD,
     STOP,
+    SUCCESS_DISTANCE_M,
     Motion,
-    NavGrid,
-    Pose,
-    step_pose,
+    TaskSpec,
     wrap_angle,
 )
-from xgx.envs.objectnav.render import Camera, Frame, HouseRenderer, camera_preset
-from xgx.envs.objectnav.scene import Scene, load_scene
-from xgx.eval import metrics
 
-SUCCESS_DISTANCE_M = 0.1
-MAX_STEPS = 500
 GPS_LIMIT_M = 100.0  # houses are at most ~20 m across
 
 
@@ -117,9 +118,12 @@ class ObjectNavEnv(gym.Env):
             )
         self.episodes = list(episodes)
         self.camera = camera_preset(camera) if isinstance(camera, str) else camera
-        self.motion = Motion(sliding=sliding)
-        self.max_steps = max_steps
-        self.success_distance_m = success_distance_m
+        self.task = TaskSpec(
+            motion=Motion(sliding=sliding),
+            max_steps=max_steps,
+            success_distance_m=success_distance_m,
+        )
+        """the task this env enacts and agents read: motion, agent radius, limits"""
         self.episode_order = episode_order
         self.compute_coverage = compute_coverage
         self.render_mode = render_mode
@@ -160,6 +164,18 @@ class ObjectNavEnv(gym.Env):
         return self.grid.sample(self.goal_field, self.pose.x_m, self.pose.y_m)
 
     # -- gymnasium API -------------------------------------------------------------------------
+
+    @property
+    def motion(self) -> Motion:
+        return self.task.motion
+
+    @property
+    def max_steps(self) -> int:
+        return self.task.max_steps
+
+    @property
+    def success_distance_m(self) -> float:
+        return self.task.success_distance_m
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None

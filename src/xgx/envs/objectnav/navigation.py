@@ -30,9 +30,20 @@ import scipy.sparse.csgraph
 import skfmm
 
 from xgx.envs.objectnav.house import Rect
+from xgx.task.spec import (
+    ACTION_NAMES,
+    AGENT_RADIUS_M,
+    LOOK_DOWN,
+    LOOK_UP,
+    MOVE_FORWARD,
+    STOP,
+    TURN_LEFT,
+    TURN_RIGHT,
+    Motion,
+    wrap_angle,
+)
 
 CELL_SIZE_M = 0.05
-AGENT_RADIUS_M = 0.18
 NECK_RADIUS_M = 0.1
 ANY_ANGLE_OFFSET = 4
 
@@ -262,31 +273,6 @@ class Pose:
     y_m: float
     yaw_rad: float
     tilt_rad: float = 0.0
-
-
-@dataclass(frozen=True)
-class Motion:
-    """Discrete action parameters (Habitat ObjectNav values)."""
-
-    forward_m: float = 0.25
-    """distance of move_forward (metres)"""
-    turn_rad: float = math.radians(30.0)
-    """angle of turn_left / turn_right (radians)"""
-    tilt_step_rad: float = math.radians(30.0)
-    """angle of look_up / look_down (radians)"""
-    max_tilt_rad: float = math.radians(60.0)
-    """look_up / look_down saturate at +-this angle"""
-    sliding: bool = False
-    """slide along obstacles on collision instead of stopping (the authors' comparison differs)"""
-
-
-STOP, MOVE_FORWARD, TURN_LEFT, TURN_RIGHT, LOOK_UP, LOOK_DOWN = range(6)
-ACTION_NAMES = ("stop", "move_forward", "turn_left", "turn_right", "look_up", "look_down")
-
-
-def wrap_angle(a: float) -> float:
-    """Wrap an angle to [-pi, pi)."""
-    return (a + math.pi) % (2 * math.pi) - math.pi
 
 
 def step_pose(grid: NavGrid, pose: Pose, action: int, motion: Motion) -> tuple[Pose, bool]:

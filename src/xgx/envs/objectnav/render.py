@@ -22,14 +22,14 @@ from __future__ import annotations
 import contextlib
 import math
 import os
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from xgx.envs.objectnav.house import House, Part
 from xgx.envs.objectnav.portals import PortalGraph
-from xgx.exploit.camera import PinholeIntrinsics
+from xgx.task.camera import Camera
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
@@ -37,51 +37,6 @@ import mujoco  # noqa: E402  (MUJOCO_GL must be set before the import)
 
 Z_NEAR_M = 0.05
 Z_FAR_M = 50.0
-
-
-@dataclass(frozen=True)
-class Camera(PinholeIntrinsics):
-    """Pinhole camera of the agent: resolution, horizontal field of view, height and tilt."""
-
-    width: int = 640
-    """image width in pixels"""
-    height: int = 480
-    """image height in pixels"""
-    hfov_rad: float = math.radians(79.0)
-    """horizontal field of view (radians)"""
-    height_m: float = 0.88
-    """camera height above the floor (metres)"""
-    tilt_rad: float = 0.0
-    """initial tilt at episode start, positive looks up (radians)"""
-    min_depth_m: float = 0.1
-    """depth below this is reported as 0 (invalid)"""
-    max_depth_m: float = 10.0
-    """depth beyond this is reported as 0 (invalid)"""
-
-    @property
-    def vfov_rad(self) -> float:
-        return 2 * math.atan((self.height / 2) / self.fy)
-
-
-CAMERA_PRESETS: dict[str, Camera] = {
-    "paper": Camera(),
-    "640x480": Camera(),
-    "256": Camera(width=256, height=256),
-    "128": Camera(width=128, height=128),
-    "256x192": Camera(width=256, height=192),
-}
-"""Named cameras; all share the paper's 79 degree HFOV and 0.88 m height."""
-
-
-def camera_preset(name: str) -> Camera:
-    if name in CAMERA_PRESETS:
-        return CAMERA_PRESETS[name]
-    if "x" in name and all(s.isdigit() for s in name.split("x")):
-        w, h = (int(s) for s in name.split("x"))
-        return replace(Camera(), width=w, height=h)
-    raise ValueError(
-        f"unknown camera preset {name!r}; expected one of {sorted(CAMERA_PRESETS)} or WxH"
-    )
 
 
 def camera_rotation(yaw_rad: float, tilt_rad: float) -> np.ndarray:

@@ -15,8 +15,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from xgx.envs.objectnav.house import CATEGORIES, House, HouseObject, generate_house
-from xgx.envs.objectnav.navigation import AGENT_RADIUS_M, CELL_SIZE_M, NavGrid, build_nav_grid
+from xgx.envs.objectnav.house import House, HouseObject, generate_house
+from xgx.envs.objectnav.navigation import CELL_SIZE_M, NavGrid, build_nav_grid
+from xgx.task.spec import AGENT_RADIUS_M, CATEGORIES
 
 VIEW_POINT_RADIUS_M = 1.0
 

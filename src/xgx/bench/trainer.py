@@ -17,7 +17,7 @@ from pathlib import Path
 
 import tyro
 
-from xgx.train_minigrid import Algo, RunConfig, train_run
+from xgx.train.minigrid import Algo, RunConfig, train_run
 
 
 @dataclass

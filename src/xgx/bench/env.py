@@ -100,7 +100,7 @@ def paired_steps_per_s(
 
 
 def _worker(args: tuple[str, int, int, Any]) -> float:
-    from xgx.envs.objectnav.render import camera_preset
+    from xgx.task.camera import camera_preset
 
     resolution, steps, seed, barrier = args
     cam = camera_preset(resolution)
@@ -133,8 +133,9 @@ def multi_process_steps_per_s(resolution: str, steps: int, processes: int) -> li
 def house_build_s(houses: int) -> dict[str, float]:
     from xgx.envs.objectnav.dataset import SPLIT_SEEDS
     from xgx.envs.objectnav.house import generate_house
-    from xgx.envs.objectnav.render import HouseRenderer, camera_preset
+    from xgx.envs.objectnav.render import HouseRenderer
     from xgx.envs.objectnav.scene import build_scene
+    from xgx.task.camera import camera_preset
 
     renderer = HouseRenderer(camera_preset("128"))
     gen, grid, scene = [], [], []

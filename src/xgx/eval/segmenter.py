@@ -34,18 +34,17 @@ import tyro
 from rich.console import Console
 from rich.progress import Progress
 
+from xgx.agents.composite import with_segmenter
+from xgx.envs.objectnav.frames import FrameConfig, Frames, load_or_render
 from xgx.envs.objectnav.house import GENERATOR_VERSION
-from xgx.perception.frames import FrameConfig, Frames, load_or_render
 from xgx.perception.labels import CLASS_NAMES
-from xgx.perception.lastmile import with_segmenter
-from xgx.perception.scores import json_safe
+from xgx.perception.scores import evaluate_frames, json_safe
 from xgx.perception.segmenter import (
     GroundTruthSegmenter,
     LearnedSegmenter,
     Segmenter,
     load_checkpoint,
 )
-from xgx.perception.train import evaluate_frames
 from xgx.utils.hashing import file_sha256
 
 PALETTE = np.array(
@@ -177,8 +176,9 @@ def lastmile_comparison(
     from xgx.agents.composite import exploit_lastmile
     from xgx.envs.objectnav import dataset as ds
     from xgx.envs.objectnav.env import ObjectNavEnv
-    from xgx.envs.objectnav.render import Camera, HouseRenderer
+    from xgx.envs.objectnav.render import HouseRenderer
     from xgx.eval.objectnav import evaluate, summarize
+    from xgx.task.camera import Camera
 
     camera = Camera(width=width, height=height)
     per_house = -(-cfg.lastmile_episodes // cfg.lastmile_houses)

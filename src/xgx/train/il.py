@@ -34,9 +34,9 @@ from xgx.algo.imitation import (
     inflection_weights,
     stream_layout,
 )
-from xgx.demos import Demos, load_demos
 from xgx.policy.actor_critic import RecurrentActorCritic
 from xgx.policy.objectnav_net import PRESETS, PolicyConfig, build_objectnav_policy
+from xgx.train.demos import Demos, load_demos
 from xgx.utils.checkpoint import CheckpointError, read_checkpoint, write_checkpoint
 from xgx.utils.runlog import tensorboard_writer, write_curve
 

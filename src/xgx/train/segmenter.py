@@ -32,11 +32,11 @@ from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
 from xgx import __version__
+from xgx.envs.objectnav.frames import FrameConfig, Frames, load_or_render
 from xgx.envs.objectnav.house import GENERATOR_VERSION
-from xgx.perception.frames import FrameConfig, Frames, load_or_render
 from xgx.perception.labels import NUM_CLASSES, to_class
 from xgx.perception.model import ModelConfig, RedNetLite, num_parameters
-from xgx.perception.scores import confusion_matrix, scores
+from xgx.perception.scores import evaluate_frames
 from xgx.perception.segmenter import LearnedSegmenter, load_checkpoint
 from xgx.utils.checkpoint import write_checkpoint
 
@@ -166,20 +166,6 @@ def learning_rate(step: int, optim: OptimConfig) -> float:
         return optim.lr * (step + 1) / optim.warmup_steps
     t = (step - optim.warmup_steps) / max(1, optim.steps - optim.warmup_steps)
     return optim.lr * (0.05 + 0.95 * 0.5 * (1 + math.cos(math.pi * min(t, 1.0))))
-
-
-def evaluate_frames(
-    segmenter: LearnedSegmenter, frames: Frames, batch_size: int = 32
-) -> dict[str, Any]:
-    """Scores (`scores.scores`) of `segmenter` on `frames`, with its confidence threshold."""
-    cm = np.zeros((NUM_CLASSES, NUM_CLASSES), np.int64)
-    for k in range(0, len(frames), batch_size):
-        part = frames.subset(slice(k, k + batch_size))
-        pred = segmenter.predict_batch(part.rgb, part.depth_m.astype(np.float32))
-        cm += confusion_matrix(to_class(part.semantic), to_class(pred))
-    out = scores(cm)
-    out["confusion"] = cm.tolist()
-    return out
 
 
 def save_checkpoint(

@@ -567,7 +567,7 @@ def pick_replays(records: list[dict[str, Any]], n: int) -> list[int]:
 
 
 def write_replays(cfg: BenchmarkConfig) -> list[str]:
-    from xgx.eval import viewer
+    from xgx.eval.viewer import replay as viewer
 
     by_key = {m.key: m for m in methods()}
     for key in ("xgx", "xgx_seg"):

@@ -10,7 +10,7 @@ the agent saw, whatever its policy or random seed. Two files:
 - `{stem}.mp4` (`--video`): per step, RGB with a border in the phase colour | depth | the goal
   mask (ground truth) over RGB, the map with the trajectory so far, and the explorer's action
   distribution as bars.
-Map axes as `xgx.envs.objectnav.view` (x east, y north, metres).
+Map axes as `xgx.eval.viewer.episode` (x east, y north, metres).
 """
 
 from __future__ import annotations
@@ -24,11 +24,10 @@ from typing import Any
 import numpy as np
 import tyro
 
-from xgx.envs.objectnav.house import CATEGORY_ID
-from xgx.envs.objectnav.navigation import ACTION_NAMES
-from xgx.envs.objectnav.view import colour_depth, draw_line, draw_pose, map_image, stack_frame
 from xgx.eval.failures import classify
 from xgx.eval.trace import EpisodeTrace
+from xgx.eval.viewer.draw import colour_depth, draw_line, draw_pose, map_image, stack_frame
+from xgx.task.spec import ACTION_NAMES, CATEGORY_ID
 
 PHASE_RGB = {"explore": (40, 90, 220), "exploit": (245, 140, 20), "fallback": (220, 30, 30)}
 ACTION_RGB = np.array(

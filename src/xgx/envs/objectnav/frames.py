@@ -23,8 +23,9 @@ import numpy as np
 
 from xgx.envs.objectnav.dataset import SPLIT_SEEDS
 from xgx.envs.objectnav.house import GENERATOR_VERSION
-from xgx.envs.objectnav.render import Camera, HouseRenderer
+from xgx.envs.objectnav.render import HouseRenderer
 from xgx.envs.objectnav.scene import Scene, categories_in, load_scene
+from xgx.task.camera import Camera
 
 
 @dataclass

@@ -1,0 +1,83 @@
+"""Camera intrinsics and the environment's named cameras, simulator-free (metres, radians, pixels).
+
+`PinholeIntrinsics` holds the one formula for fx, fy, cx, cy (square pixels, principal point at
+the image centre: fx = (W / 2) / tan(HFOV / 2)); every camera type mixes it in, the exploitation
+module's as well as the environment's. `Camera` is what an environment declares
+(`env.unwrapped.camera`): consumers read it, never guess it (the authors' code used a 120-degree,
+1.25 m camera for a 79-degree, 0.88 m sensor: official-code-study section 0.3).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+
+class PinholeIntrinsics:
+    """fx, fy, cx, cy (pixels) of a square-pixel pinhole camera from `width`, `height` and
+    `hfov_rad`; mixed into every camera type (the environment's too) so the formula lives once."""
+
+    width: int
+    height: int
+    hfov_rad: float
+
+    @property
+    def fx(self) -> float:
+        return (self.width / 2) / math.tan(self.hfov_rad / 2)
+
+    @property
+    def fy(self) -> float:
+        return self.fx  # square pixels
+
+    @property
+    def cx(self) -> float:
+        return self.width / 2
+
+    @property
+    def cy(self) -> float:
+        return self.height / 2
+
+
+@dataclass(frozen=True)
+class Camera(PinholeIntrinsics):
+    """Pinhole camera of the agent: resolution, horizontal field of view, height and tilt."""
+
+    width: int = 640
+    """image width in pixels"""
+    height: int = 480
+    """image height in pixels"""
+    hfov_rad: float = math.radians(79.0)
+    """horizontal field of view (radians)"""
+    height_m: float = 0.88
+    """camera height above the floor (metres)"""
+    tilt_rad: float = 0.0
+    """initial tilt at episode start, positive looks up (radians)"""
+    min_depth_m: float = 0.1
+    """depth below this is reported as 0 (invalid)"""
+    max_depth_m: float = 10.0
+    """depth beyond this is reported as 0 (invalid)"""
+
+    @property
+    def vfov_rad(self) -> float:
+        return 2 * math.atan((self.height / 2) / self.fy)
+
+
+CAMERA_PRESETS: dict[str, Camera] = {
+    "paper": Camera(),
+    "640x480": Camera(),
+    "256": Camera(width=256, height=256),
+    "128": Camera(width=128, height=128),
+    "256x192": Camera(width=256, height=192),
+}
+"""Named cameras; all share the paper's 79 degree HFOV and 0.88 m height."""
+
+
+def camera_preset(name: str) -> Camera:
+    if name in CAMERA_PRESETS:
+        return CAMERA_PRESETS[name]
+    if "x" in name and all(s.isdigit() for s in name.split("x")):
+        w, h = (int(s) for s in name.split("x"))
+        return replace(Camera(), width=w, height=h)
+    raise ValueError(
+        f"unknown camera preset {name!r}; expected one of {sorted(CAMERA_PRESETS)} or WxH"
+    )
