@@ -15,7 +15,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from xgx.bench.benchmark import failure_table
+from xgx.bench.benchmark.report import failure_table
 from xgx.eval import failures
 
 NAMES = (
