@@ -43,5 +43,5 @@ wait
 ev il_exploit_nostop "$IL" "true explorer_stop=false"
 # XGX's per-episode records with their traces: the failure analysis and `xgx objectnav replay`
 gzip -c runs/eval/finetune_c_xgx/episodes.jsonl > "$OUT/episodes_c_xgx.jsonl.gz"
-.venv/bin/python benchmarks/finetune_report.py "$OUT"
-.venv/bin/python benchmarks/finetune_analysis.py "$OUT"
+.venv/bin/python benchmarks/finetune_report.py "$OUT"    # -> $OUT/{table.md,table.json,curves.png}
+.venv/bin/python benchmarks/finetune_analysis.py "$OUT"  # -> $OUT/analysis.{md,json}

@@ -2,7 +2,7 @@
 # The commands behind results/objectnav/il/ and results/objectnav/experts/ (issue 5), from the
 # repo root on 2 CPU cores. Every evaluation with an exploit module uses the paper's rules
 # (exploit_rules=paper), as when these results were measured. Wall times here: dataset 70 s;
-# demonstrations ~90 min (2 processes); behaviour cloning see results/objectnav/il/summary.json;
+# demonstrations ~90 min (2 processes); behaviour cloning see results/objectnav/il/il_summary.json;
 # each 200-episode evaluation ~10 min.
 # Every step resumes: rerunning the script continues where it stopped.
 set -euo pipefail
@@ -33,7 +33,8 @@ $XGX demos --expert frontier --dataset "$DATA" --camera 128 --episodes "$EPISODE
 $XGX il --demos "$DEMOS" --run-dir "$RUN" --epochs ${IL_EPOCHS:-10} --threads 2 \
   $( [ -f "$RUN/latest.pt" ] && echo --resume ) \
   > "$OUT/il_summary.json"
-cp "$RUN/curve.png" "$RUN/curve.csv" "$OUT/"
+cp "$RUN/curve.png" "$OUT/curve.png"
+cp "$RUN/curve.csv" "$OUT/curve.csv"
 
 # the IL agent on 200 validation episodes, alone and with the exploit module (delta 2.5 m)
 for exploit in false true; do
@@ -52,9 +53,13 @@ ALL=runs/il/cpu_frontier_all
 mkdir -p "$OUT/all_demos"
 $XGX il --demos "$DEMOS" --run-dir "$ALL" --epochs ${IL_EPOCHS:-10} --threads 2 --val-fraction 0 \
   $( [ -f "$ALL/latest.pt" ] && echo --resume ) > "$OUT/all_demos/il_summary.json"
-cp "$ALL/curve.png" "$ALL/curve.csv" "$OUT/all_demos/"
-for opts in "exploit=true" "exploit=true explorer_stop=false" "exploit=false"; do
-  name=$(echo "$opts" | sed 's/exploit=true explorer_stop=false/exploit_true_explorer_stop_false/; s/=/_/g')
-  $XGX eval --agent policy --agent-option checkpoint=$ALL/latest.pt $opts exploit_rules=paper --split val --episodes 200 \
+cp "$ALL/curve.png" "$OUT/all_demos/curve.png"
+cp "$ALL/curve.csv" "$OUT/all_demos/curve.csv"
+ilall() {  # name options...
+  local name=$1; shift
+  $XGX eval --agent policy --agent-option checkpoint=$ALL/latest.pt "$@" exploit_rules=paper --split val --episodes 200 \
     --camera 128 --no-progress --out-dir runs/eval/ilall_$name --json > "$OUT/all_demos/eval_$name.json"
-done
+}
+ilall exploit_true exploit=true
+ilall exploit_true_explorer_stop_false exploit=true explorer_stop=false
+ilall exploit_false exploit=false

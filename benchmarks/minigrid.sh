@@ -16,3 +16,5 @@ for env in empty fourrooms lava; do
 done
 .venv/bin/python benchmarks/minigrid_table.py --runs "$OUT" --out "$RESULTS" \
   --command "benchmarks/minigrid.sh $*"
+# -> $RESULTS/{table.md,summary.json,return_empty.png,return_fourrooms.png,return_lava.png}
+#    $RESULTS/curves/{empty,fourrooms,lava}__{ppo,xgx}__{0,1,2}.csv

@@ -19,7 +19,13 @@ run runs/ablate/lava_masked lava --algo xgx --run.ppo.mask-teacher
 run runs/ablate/lava_behaviour lava --algo xgx --run.ppo.teacher-logprob behaviour
 run runs/ablate/fourrooms_behaviour fourrooms --algo xgx --run.ppo.teacher-logprob behaviour
 run runs/ablate/empty_noadvnorm empty --algo ppo xgx --run.ppo.no-normalize-advantages
-for d in runs/ablate/*/; do
-  .venv/bin/python benchmarks/minigrid_table.py --runs "$d" --out "results/minigrid/ablations/$(basename "$d")" \
-    --command "benchmarks/minigrid_ablations.sh ($(basename "$d"))"
+for name in lava_sampled lava_masked lava_behaviour fourrooms_behaviour empty_noadvnorm; do
+  .venv/bin/python benchmarks/minigrid_table.py --runs "runs/ablate/$name" \
+    --out "results/minigrid/ablations/$name" --command "benchmarks/minigrid_ablations.sh ($name)"
 done
+# -> results/minigrid/ablations/lava_{sampled,masked,behaviour}/{table.md,summary.json,return_lava.png}
+#    results/minigrid/ablations/lava_{sampled,masked,behaviour}/curves/lava__xgx__{0,1,2}.csv
+#    results/minigrid/ablations/fourrooms_behaviour/{table.md,summary.json,return_fourrooms.png}
+#    results/minigrid/ablations/fourrooms_behaviour/curves/fourrooms__xgx__{0,1,2}.csv
+#    results/minigrid/ablations/empty_noadvnorm/{table.md,summary.json,return_empty.png}
+#    results/minigrid/ablations/empty_noadvnorm/curves/empty__{ppo,xgx}__{0,1,2}.csv

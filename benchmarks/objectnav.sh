@@ -11,5 +11,6 @@ cp runs/eval/shortest_path_val200/summary.json results/objectnav/eval_shortest_p
 gzip -c runs/eval/shortest_path_val200/episodes.jsonl > results/objectnav/eval_shortest_path_val200_episodes.jsonl.gz
 $XGX bench env --all --steps 2000 --houses 20 --json --out results/objectnav/bench_env.json
 for ep in 0 12 40; do
+  # with --gallery also results/objectnav/frames/val_episode_${ep}_gallery.png
   $XGX objectnav view --split val --episode "$ep" --gallery --out "results/objectnav/frames/val_episode_$ep.png"
 done

@@ -18,15 +18,19 @@ $XGX segmenter train --frames.houses 100 --frames.frames-per-house 40 --optim.st
 $XGX segmenter eval --checkpoint results/objectnav/segmenter_rednet_lite_128.pt \
   --lastmile-episodes 200 --lastmile-houses 50 --exploit-rules paper --no-progress \
   --out results/objectnav/segmenter.json --examples-png results/objectnav/segmenter_examples.png
+# each --out X.json also writes X_lastmile_episodes.jsonl.gz, the last-mile episodes' records:
+# results/objectnav/segmenter_lastmile_episodes.jsonl.gz here, the ones named in the loops below
 # the same checkpoint and episodes with stricter masks: confidence threshold 0.7 / 0.9, and
 # predicted regions under 32 pixels dropped (the phase switch and the exploit module unchanged)
 for t in 0.7 0.9; do
   $XGX segmenter eval --checkpoint results/objectnav/segmenter_rednet_lite_128.pt --threshold $t \
     --lastmile-episodes 200 --lastmile-houses 50 --exploit-rules paper --no-progress --examples 0 \
     --out results/objectnav/segmenter_threshold$t.json
+  # + results/objectnav/segmenter_threshold${t}_lastmile_episodes.jsonl.gz
 done
 for t in 0.5 0.9; do
   $XGX segmenter eval --checkpoint results/objectnav/segmenter_rednet_lite_128.pt --threshold $t \
     --min-component-pixels 32 --lastmile-episodes 200 --lastmile-houses 50 --exploit-rules paper --no-progress \
     --examples 0 --out results/objectnav/segmenter_threshold${t}_min32.json
+  # + results/objectnav/segmenter_threshold${t}_min32_lastmile_episodes.jsonl.gz
 done

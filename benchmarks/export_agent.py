@@ -1,0 +1,85 @@
+"""Export the shipped XGX agent, results/objectnav/xgx_cpu.pt, from the run that trained it.
+
+The run is the XGX fine-tuning of benchmarks/finetune.sh (`xgx train --config
+configs/finetune_xgx.yaml`, run folder runs/train/xgx/, not in the repository); `make demo` loads
+the export. The export is `xgx.agents.policy_agent.export_policy`: the trainer's checkpoint
+without its optimiser state and training curve (what `load_policy` needs, plus the training
+config and progress), with `exported_from` (the path as given here) and its sha256.
+
+    .venv/bin/python benchmarks/export_agent.py           # runs/train/xgx/latest.pt -> results/objectnav/xgx_cpu.pt
+    .venv/bin/python benchmarks/export_agent.py --check   # is the committed file that run's export?
+
+Prints JSON: the file written (or checked), its keys, where it came from, and any problems.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import torch
+
+from xgx.agents.policy_agent import export_policy
+from xgx.utils.checkpoint import read_checkpoint
+
+RUN_CHECKPOINT = "runs/train/xgx/latest.pt"
+SHIPPED = "results/objectnav/xgx_cpu.pt"
+
+
+def export(checkpoint: str, out: str) -> dict[str, Any]:
+    """Write the export of `checkpoint` to `out`; what it holds."""
+    export_policy(checkpoint, out)
+    state = read_checkpoint(Path(out))
+    return {
+        "out": out,
+        "keys": list(state),
+        "exported_from": state["exported_from"],
+        "exported_from_sha256": state["exported_from_sha256"],
+        "progress": state.get("progress"),
+    }
+
+
+def differences(checkpoint: str, shipped: str) -> list[str]:
+    """How the export of `checkpoint` differs from the file `shipped` (empty: the same keys,
+    source, sha256, configs, progress and weights)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        fresh = read_checkpoint(Path(export(checkpoint, str(Path(tmp, "fresh.pt")))["out"]))
+    old = read_checkpoint(Path(shipped))
+    problems = []
+    if list(fresh) != list(old):
+        problems.append(f"keys {list(old)} != the export's {list(fresh)}")
+    for key in sorted(set(fresh) & set(old) - {"model"}):
+        if fresh[key] != old[key]:
+            problems.append(f"{key}: {old[key]!r} != the export's {fresh[key]!r}")
+    model, old_model = fresh.get("model", {}), old.get("model", {})
+    if list(model) != list(old_model) or not all(
+        torch.equal(model[k], old_model[k]) for k in model
+    ):
+        problems.append("model weights differ")
+    return problems
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--checkpoint", default=RUN_CHECKPOINT)
+    parser.add_argument("--out", default=SHIPPED)
+    parser.add_argument(
+        "--check", action="store_true", help="compare the export with --out, write nothing"
+    )
+    args = parser.parse_args(argv)
+    if args.check:
+        problems = differences(args.checkpoint, args.out)
+        print(
+            json.dumps({"checked": args.out, "checkpoint": args.checkpoint, "problems": problems})
+        )
+        return 1 if problems else 0
+    print(json.dumps(export(args.checkpoint, args.out)))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
