@@ -166,6 +166,8 @@ def test_budgets_come_from_the_runs_then_their_records(
     Path("configs/finetune_xgx.yaml").write_text("total_frames: 384000\n")
     assert stages.il_demonstrations() == "IL: 2,019 demonstrations (recorded)"
     assert stages.rl_frames(stages.XGX_RUN) == "384k RL frames (configured)"
+    Path("configs/finetune_xgx.yaml").write_text("schedule:\n  total_frames: 512000\n")
+    assert stages.rl_frames(stages.XGX_RUN) == "512k RL frames (configured)"  # grouped config
     Path(stages.IL_RUN).mkdir(parents=True)
     Path(stages.IL_RUN, "summary.json").write_text(json.dumps({"train_episodes": 1918}))
     Path(stages.XGX_RUN).mkdir(parents=True)

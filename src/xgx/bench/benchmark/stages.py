@@ -39,8 +39,8 @@ class Stage:
     the checkpoint the stage produces, so evaluations of it are redone after it runs"""
 
     def configured_frames(self) -> int | None:
-        """`total_frames` of an `xgx train --config FILE` stage's config (None: no such stage,
-        file or key)."""
+        """`total_frames` of an `xgx train --config FILE` stage's config, at its top or in one
+        of its groups (`schedule:`); None: no such stage, file or key."""
         if "--config" not in self.argv:
             return None
         import yaml
@@ -48,7 +48,9 @@ class Stage:
         config = Path(self.argv[self.argv.index("--config") + 1])
         if not config.exists():
             return None
-        return (yaml.safe_load(config.read_text()) or {}).get("total_frames")
+        values = yaml.safe_load(config.read_text()) or {}
+        groups = [values, *(v for v in values.values() if isinstance(v, dict))]
+        return next((g["total_frames"] for g in groups if "total_frames" in g), None)
 
     def done(self) -> bool:
         """The output exists and, for an `xgx train --config FILE` stage, holds the frames
