@@ -1,25 +1,31 @@
 # RL fine-tuning from the IL checkpoint, plain PPO (issue 6): configs/finetune_xgx.yaml but
-# for the mode and the run folder.
+# for the mode and the run folder. Groups as `xgx.train.rl_config.TrainConfig`; flags override.
 # One process, envs in-process (1 core); 8 envs x 64 steps = 512 frames per update.
 # PIRLNav schedule: the actor is frozen for the first 60 updates (~31k frames) while the critic
 # head learns, then its learning rate ramps to actor_lr over 60 updates.
 mode: ppo
-il_checkpoint: runs/il/cpu_frontier_all/latest.pt
-split: train
-camera: "128"
-num_envs: 8
-vector: sync
-rollout_steps: 64
-total_frames: 384000
-actor_lr: 2.5e-5
-critic_warmup_updates: 60
-actor_ramp_updates: 60
-delta_m: 2.5
-# the exploit rules these runs were trained with (the defaults before the last-mile study)
-exploit_rules: paper
-ckpt_every: 10
-run_dir: runs/train/ppo
-threads: 1
+start:
+  il_checkpoint: runs/il/cpu_frontier_all/latest.pt
+env:
+  split: train
+  camera: "128"
+rollout:
+  num_envs: 8
+  vector: sync
+  rollout_steps: 64
+schedule:
+  total_frames: 384000
+  actor_lr: 2.5e-5
+  critic_warmup_updates: 60
+  actor_ramp_updates: 60
+exploit:
+  delta_m: 2.5
+  # the exploit rules these runs were trained with (the defaults before the last-mile study)
+  exploit_rules: paper
+run:
+  ckpt_every: 10
+  run_dir: runs/train/ppo
+  threads: 1
 ppo:
   epochs: 2
   num_minibatches: 2

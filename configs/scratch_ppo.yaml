@@ -4,19 +4,24 @@
 # protecting), DD-PPO's learning rate and entropy bonus. One process; with
 # `torchrun --nproc_per_node K` the same file trains DD-PPO on K processes.
 mode: ppo
-preset: cpu
-split: train
-camera: "128"
-num_envs: 8
-vector: sync
-rollout_steps: 64
-total_frames: 384000
-actor_lr: 2.5e-4
-critic_warmup_updates: 0
-actor_ramp_updates: 1
-ckpt_every: 10
-run_dir: runs/train/scratch
-threads: 1
+start:
+  preset: cpu
+env:
+  split: train
+  camera: "128"
+rollout:
+  num_envs: 8
+  vector: sync
+  rollout_steps: 64
+schedule:
+  total_frames: 384000
+  actor_lr: 2.5e-4
+  critic_warmup_updates: 0
+  actor_ramp_updates: 1
+run:
+  ckpt_every: 10
+  run_dir: runs/train/scratch
+  threads: 1
 ppo:
   epochs: 2
   num_minibatches: 2

@@ -17,7 +17,8 @@ import torch
 from xgx.algo.distributed import Distributed
 from xgx.algo.storage import RolloutStorage
 from xgx.bench.train import xgx_command
-from xgx.train.rl import TrainConfig, actor_lr_at, main
+from xgx.train.rl import actor_lr_at, main
+from xgx.train.rl_config import ScheduleConfig
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -88,13 +89,13 @@ def test_sigkill_then_resume_continues_the_step_count_and_curve(
         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
     )  # fmt: skip
     deadline = time.time() + 120
-    while time.time() < deadline and not (run / "ckpt" / "ckpt_4.pt").exists():
+    while time.time() < deadline and not (run / "ckpt" / "ckpt_32.pt").exists():
         time.sleep(0.05)
     proc.send_signal(signal.SIGKILL)
     proc.wait()
     killed_at = torch.load(run / "latest.pt", weights_only=False)
     saved_update = killed_at["progress"]["update"]
-    # killed once ckpt_4 was on disk: latest.pt is it, or (killed between the two writes) the
+    # killed once ckpt_32 (update 4) was on disk: latest.pt is it, or (killed between the two writes) the
     # one before: at most one checkpoint interval (2 updates) lost
     assert 2 <= saved_update < 40
     resumed = run_xgx([*args, "--resume"])
@@ -128,7 +129,7 @@ def test_bad_checkpoints_are_one_line_errors(
 
 
 def test_pirlnav_schedule_freezes_then_ramps_the_actor() -> None:
-    cfg = TrainConfig(critic_warmup_updates=3, actor_ramp_updates=4, actor_lr=1e-4)
+    cfg = ScheduleConfig(critic_warmup_updates=3, actor_ramp_updates=4, actor_lr=1e-4)
     lrs = [actor_lr_at(u, cfg) for u in range(9)]
     assert lrs[:3] == [0.0, 0.0, 0.0]
     assert lrs[3:7] == pytest.approx([2.5e-5, 5e-5, 7.5e-5, 1e-4])
@@ -172,11 +173,12 @@ def test_yaml_config_gives_defaults_and_flags_override(tmp_path: Path) -> None:
     from xgx.train.rl import load_config
 
     cfg_file = tmp_path / "c.yaml"
-    cfg_file.write_text("mode: ppo\nnum_envs: 3\nppo:\n  epochs: 5\n")
+    cfg_file.write_text("mode: ppo\nrollout:\n  num_envs: 3\nppo:\n  epochs: 5\n")
     cfg = load_config(["--config", str(cfg_file), "--num-envs", "2"])
-    assert (cfg.mode, cfg.num_envs, cfg.ppo.epochs, cfg.ppo.clip) == ("ppo", 2, 5, 0.2)
+    assert (cfg.mode, cfg.rollout.num_envs, cfg.ppo.epochs, cfg.ppo.clip) == ("ppo", 2, 5, 0.2)
+    assert cfg.ppo.lr == 2.5e-4  # a group given in part keeps the trainer's own defaults
     cfg_file.write_text("mood: ppo\n")
-    with pytest.raises(SystemExit, match="mood"):
+    with pytest.raises(ValueError, match="mood"):
         load_config(["--config", str(cfg_file)])
     # the committed configs parse; the two fine-tuning runs differ only in mode and folder
     xgx, ppo, scratch = (
@@ -184,5 +186,6 @@ def test_yaml_config_gives_defaults_and_flags_override(tmp_path: Path) -> None:
         for name in ("finetune_xgx", "finetune_ppo", "scratch_ppo")
     )
     assert (xgx.mode, ppo.mode, scratch.mode) == ("xgx", "ppo", "ppo")
-    assert replace(ppo, mode="xgx", run_dir=xgx.run_dir) == xgx
-    assert scratch.il_checkpoint is None and scratch.total_frames == xgx.total_frames
+    assert replace(ppo, mode="xgx", run=replace(ppo.run, run_dir=xgx.run.run_dir)) == xgx
+    assert scratch.start.il_checkpoint is None
+    assert scratch.schedule.total_frames == xgx.schedule.total_frames

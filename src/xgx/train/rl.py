@@ -7,19 +7,32 @@ chooses the ratio's denominator), and the GRU runs on every step with the execut
 previous action. `--mode ppo` is the baseline: the policy acts everywhere. Both start from the
 same imitation checkpoint (`--il-checkpoint`) and follow PIRLNav's schedule: the actor is frozen
 (learning rate 0) for `critic_warmup_updates` while the critic learns, then its learning rate
-ramps linearly to `actor_lr` over `actor_ramp_updates`.
+ramps linearly to `actor_lr` over `actor_ramp_updates`. The config is `xgx.train.rl_config`.
 
 Multi-process: launch with `torchrun --nproc_per_node K -m xgx.cli train ...`; every process
 steps its own `num_envs` environments, gradients are averaged across processes after every
 backward pass (`xgx.algo.distributed`), stragglers are preempted (`sync_fraction`), and process 0
-writes logs and checkpoints. K = 1 needs no torchrun. `total_frames` counts all processes'
-environment steps. Environments run in subprocesses (`vector=async`, one core each with
-`LP_NUM_THREADS=1`) or in the learner's process (`vector=sync`).
+owns the run folder (lock, logs, checkpoints). K = 1 needs no torchrun. Environments run in
+subprocesses (`vector=async`, one core each with `LP_NUM_THREADS=1`, killed with the trainer
+even on SIGKILL) or in the learner's process (`vector=sync`).
 
-Outputs in `run_dir`: `curve.csv` (one row per update: frames, steps/s, env vs learner seconds,
-episode success/SPL/coverage, teacher fraction, explore/exploit/fallback steps, PPO stats),
-TensorBoard events, `ckpt/ckpt_{update}.pt` and `latest.pt` (`--resume` continues the step
-count and the curve from the last checkpoint), `summary.json`.
+The budget is frames: `total_frames` counts all processes' environment steps, and the loop runs
+while fewer have been collected, whatever the env count was when the checkpoint was written.
+Each update's rollout is `rollout_steps` long except the last, which is shortened to the fewest
+steps that reach the budget: ceil(remaining / (num_envs x processes)). The budget is reached
+exactly when num_envs x processes divides the remaining frames (the committed configs, and any
+resume whose env count divides what is left); otherwise the last vector step overshoots by fewer
+than num_envs x processes frames, and the true count is recorded. This keeps every PPO batch a
+(T, N) block of consecutive steps per environment, bootstrapped from the critic at the cut as
+DD-PPO's preempted rollouts are (dropping some environments' last step instead would leave
+ragged sequences that the recurrent minibatches and GAE do not take).
+
+Outputs in `run_dir` (`xgx.utils.runs`): `config.yaml`, `curve.csv` (one row per update: frames,
+steps/s, env vs learner seconds, episode success/SPL/coverage, teacher fraction, PPO stats),
+TensorBoard events (`charts/`, `losses/`, `train/`), `ckpt/ckpt_{frames}.pt` and `latest.pt`
+(model, optimiser, progress, curve, RNG state, config, version; `--resume` continues them,
+`--resume PATH` from another checkpoint), `summary.json`. SIGINT/SIGTERM save a checkpoint and
+stop with one line.
 """
 
 from __future__ import annotations
@@ -28,28 +41,50 @@ import hashlib
 import json
 import math
 import os
+import signal
 import sys
 import time
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field, fields, replace
+from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any, TypeVar
 
 import numpy as np
 import torch
-import tyro
 
 from xgx import __version__
 from xgx.algo import bootstrap
 from xgx.algo.distributed import Distributed
-from xgx.algo.ppo import PPOConfig, ppo_update
+from xgx.algo.ppo import ppo_update
 from xgx.algo.storage import RolloutStorage
 from xgx.policy.actor_critic import RecurrentActorCritic
 from xgx.policy.objectnav_net import PRESETS, PolicyConfig, build_objectnav_policy
-from xgx.utils.checkpoint import CheckpointError, read_checkpoint, write_checkpoint
-from xgx.utils.runlog import tensorboard_writer, write_curve
+from xgx.train.rl_config import (
+    CHECKPOINT_KIND,
+    ScheduleConfig,
+    TrainConfig,
+    check_resumable,
+    load_config,
+    objectnav_ppo,
+    validate,
+)
+from xgx.utils.checkpoint import CheckpointError
+from xgx.utils.runs import (
+    Interrupted,
+    ProgressLine,
+    RunDir,
+    RunDirError,
+    StopFlag,
+    checkpoint_state,
+    child_init,
+    log_row,
+    set_rng_state,
+    stop_on_signals,
+)
 
-CHECKPOINT_KIND = "xgx-rl"
+__all__ = ["TrainConfig", "load_config", "main", "objectnav_ppo", "train"]
+
+REQUIRED_KEYS = frozenset({"kind", "model", "optimizer", "progress", "train_config"})
 POLICY_KEYS = ("rgb", "depth", "objectgoal", "gps", "compass")
 EPISODE_KEYS = (
     "ep_success",
@@ -63,88 +98,33 @@ EPISODE_KEYS = (
 )
 
 
-def objectnav_ppo() -> PPOConfig:
-    """PIRLNav's fine-tuning PPO (2 epochs, 2 minibatches, clip 0.2, grad norm 0.2); `lr` is the
-    critic's, `TrainConfig.actor_lr` the actor's."""
-    return PPOConfig(epochs=2, num_minibatches=2, lr=2.5e-4, entropy_coef=1e-4, max_grad_norm=0.2)
-
-
-@dataclass
-class TrainConfig:
-    """RL fine-tuning on ObjectNav (PPO or XGX), one or many processes (torchrun)."""
-
-    mode: Literal["ppo", "xgx"] = "xgx"
-    """xgx: the exploit module acts (teacher-forced) in exploit states; ppo: the policy alone"""
-    il_checkpoint: str | None = None
-    """start from this `xgx il` (or `xgx train`) checkpoint; none: a fresh `preset` policy"""
-    preset: str = "cpu"
-    """policy preset when not starting from a checkpoint"""
-    split: str = "train"
-    dataset: str | None = None
-    """episode file (json.gz); overrides --split"""
-    camera: str = "128"
-    num_envs: int = 4
-    """environments per process"""
-    vector: Literal["async", "sync"] = "async"
-    """environments in subprocesses (async) or in this process (sync)"""
-    rollout_steps: int = 64
-    total_frames: int = 100_000
-    """environment steps over all processes"""
-    ppo: PPOConfig = field(default_factory=objectnav_ppo)
-    actor_lr: float = 2.5e-5
-    """the actor's learning rate after the ramp"""
-    critic_warmup_updates: int = 10
-    """updates with the actor frozen"""
-    actor_ramp_updates: int = 20
-    """updates over which the actor's learning rate ramps from 0 to actor_lr"""
-    delta_m: float = 2.5
-    """switch distance of the exploit module (xgx mode)"""
-    exploit_rules: str = "default"
-    """the exploit module's rules in xgx mode: 'default' or 'paper'
-    (`xgx.exploit.module.exploit_config`)"""
-    sync_fraction: float = 0.6
-    """DD-PPO preemption: stop collecting once this fraction of processes finished (1: never)"""
-    min_rollout_fraction: float = 0.25
-    """a process collects at least this fraction of rollout_steps before it can be preempted"""
-    ckpt_every: int = 10
-    """updates between checkpoints"""
-    run_dir: str = "runs/train/xgx"
-    resume: bool = False
-    seed: int = 0
-    threads: int = 1
-    """torch threads per process"""
-    max_episode_steps: int = 500
-    record_digests: bool = False
-    """write a hash of the parameters after every update (multi-process tests)"""
-    progress: bool = True
-
-
 # ------------------------------------------------------------------------------ environments
 
 
-def _make_env(cfg: TrainConfig, seed: int) -> Callable[[], Any]:
+def _make_env(cfg: TrainConfig, parent_pid: int) -> Callable[[], Any]:
     def make() -> Any:
         os.environ.setdefault("MUJOCO_GL", "egl")
-        if cfg.vector == "async":
+        if cfg.rollout.vector == "async":  # this runs in the env's own process
             os.environ["LP_NUM_THREADS"] = "1"
+            child_init(parent_pid)
         from xgx.agents.guided import GuidedObjectNav
         from xgx.envs.objectnav import dataset as ds
         from xgx.envs.objectnav.env import ObjectNavEnv
         from xgx.exploit.module import exploit_config
         from xgx.exploit.switch import SwitchConfig
 
-        path = cfg.dataset or str(ds.default_split(cfg.split))
+        path = cfg.env.dataset or str(ds.default_split(cfg.env.split))
         env = ObjectNavEnv(
             dataset_path=path,
-            camera=cfg.camera,
-            max_steps=cfg.max_episode_steps,
+            camera=cfg.env.camera,
+            max_steps=cfg.env.max_episode_steps,
             episode_order="random",
         )
         return GuidedObjectNav(
             env,
             propose=cfg.mode == "xgx",
-            switch=SwitchConfig(delta_m=cfg.delta_m),
-            exploit=exploit_config(cfg.exploit_rules),
+            switch=SwitchConfig(delta_m=cfg.exploit.delta_m),
+            exploit=exploit_config(cfg.exploit.exploit_rules),
         )
 
     return make
@@ -154,10 +134,10 @@ def make_envs(cfg: TrainConfig, rank: int) -> tuple[Any, list[int]]:
     """The process's vector env (auto-reset in the same step) and its envs' global indices."""
     from gymnasium.vector import AsyncVectorEnv, AutoresetMode, SyncVectorEnv
 
-    first = rank * cfg.num_envs
-    ids = list(range(first, first + cfg.num_envs))
-    thunks = [_make_env(cfg, cfg.seed * 100_003 + i) for i in ids]
-    if cfg.vector == "async":
+    n = cfg.rollout.num_envs
+    ids = list(range(rank * n, rank * n + n))
+    thunks = [_make_env(cfg, os.getpid()) for _ in ids]
+    if cfg.rollout.vector == "async":
         envs: Any = AsyncVectorEnv(
             thunks, autoreset_mode=AutoresetMode.SAME_STEP, context="spawn", shared_memory=True
         )
@@ -174,12 +154,13 @@ def policy_obs(obs: dict[str, np.ndarray]) -> dict[str, torch.Tensor]:
 
 
 def load_start(cfg: TrainConfig) -> tuple[RecurrentActorCritic, PolicyConfig]:
+    """The policy a new run starts from: the IL checkpoint's, or a fresh preset one."""
     from xgx.agents.policy_agent import load_policy
 
-    if cfg.il_checkpoint is None:
-        pcfg = PRESETS[cfg.preset]()
+    if cfg.start.il_checkpoint is None:
+        pcfg = PRESETS[cfg.start.preset]()
         return build_objectnav_policy(pcfg), pcfg
-    return load_policy(cfg.il_checkpoint)
+    return load_policy(cfg.start.il_checkpoint)
 
 
 def make_optimizer(policy: RecurrentActorCritic, cfg: TrainConfig) -> torch.optim.Adam:
@@ -193,12 +174,17 @@ def make_optimizer(policy: RecurrentActorCritic, cfg: TrainConfig) -> torch.opti
     )
 
 
-def actor_lr_at(update: int, cfg: TrainConfig) -> float:
+def actor_lr_at(update: int, schedule: ScheduleConfig) -> float:
     """PIRLNav: 0 during the critic warm-up, then a linear ramp to `actor_lr`."""
-    if update < cfg.critic_warmup_updates:
+    if update < schedule.critic_warmup_updates:
         return 0.0
-    ramp = max(cfg.actor_ramp_updates, 1)
-    return cfg.actor_lr * min(1.0, (update - cfg.critic_warmup_updates + 1) / ramp)
+    ramp = max(schedule.actor_ramp_updates, 1)
+    return schedule.actor_lr * min(1.0, (update - schedule.critic_warmup_updates + 1) / ramp)
+
+
+def rollout_length(remaining_frames: int, frames_per_step: int, rollout_steps: int) -> int:
+    """Steps of the next rollout: `rollout_steps`, or the fewest that reach the budget."""
+    return max(1, min(rollout_steps, math.ceil(remaining_frames / frames_per_step)))
 
 
 def param_digest(policy: torch.nn.Module) -> str:
@@ -208,7 +194,7 @@ def param_digest(policy: torch.nn.Module) -> str:
     return h.hexdigest()[:16]
 
 
-# ------------------------------------------------------------------------------ the loop
+# ------------------------------------------------------------------------------ resuming
 
 
 @dataclass
@@ -218,33 +204,93 @@ class Progress:
     seconds: float = 0.0
 
 
+T = TypeVar("T")
+
+
+def on_every_rank(group: Distributed, fn: Callable[[], T]) -> T:
+    """`fn()` on every process; if it fails on any, it fails on all (each with its own message,
+    or one naming the other process), so that no process waits for the others at a collective."""
+    error: BaseException | None = None
+    try:
+        out = fn()
+    except (ValueError, RuntimeError) as exc:
+        error = exc
+    failed = group.sum_floats([float(error is not None)])[0]
+    if error is not None:
+        raise error
+    if failed:
+        raise RunDirError("another process of the group could not start the run (see its message)")
+    return out
+
+
+def open_run(
+    cfg: TrainConfig, group: Distributed
+) -> tuple[RunDir, RecurrentActorCritic, PolicyConfig, dict[str, Any] | None]:
+    """Claim the run folder (process 0), read and check the checkpoint to resume from, and build
+    the policy; nothing in the folder is rewritten yet."""
+    run = RunDir.open(cfg.run.run_dir, cfg.run.resume, cfg.run.overwrite, owner=group.is_main)
+    try:
+        path = run.resume_checkpoint()
+        if path is None:
+            if cfg.run.resume and group.is_main:
+                print(f"xgx train: no checkpoint in {run.path} yet: starting", file=sys.stderr)
+            policy, pcfg = load_start(cfg)
+            return run, policy, pcfg, None
+        state = run.load_resume(REQUIRED_KEYS)
+        check_resumable(state, cfg, path)
+        from xgx.agents.policy_agent import policy_config_from_dict
+
+        pcfg = policy_config_from_dict(state["policy_config"])
+        return run, build_objectnav_policy(pcfg), pcfg, state
+    except BaseException:
+        run.close()
+        raise
+
+
+# ------------------------------------------------------------------------------ the loop
+
+
 def train(cfg: TrainConfig) -> dict[str, Any]:
+    """Train (or resume) the run `cfg` describes; returns its summary. Raises `Interrupted`
+    after saving when SIGINT/SIGTERM stop it."""
+    validate(cfg)
     group = Distributed.from_env()
-    torch.set_num_threads(cfg.threads)
-    torch.manual_seed(cfg.seed)
-    run_dir = Path(cfg.run_dir)
-    policy, pcfg = load_start(cfg)
+    torch.set_num_threads(cfg.run.threads)
+    torch.manual_seed(cfg.run.seed)
+    run, policy, pcfg, state = on_every_rank(group, lambda: open_run(cfg, group))
+    try:
+        with stop_on_signals() as stop:
+            return _train(cfg, group, run, policy, pcfg, state, stop)
+    finally:
+        run.close()
+        group.close()
+
+
+def _train(
+    cfg: TrainConfig,
+    group: Distributed,
+    run: RunDir,
+    policy: RecurrentActorCritic,
+    pcfg: PolicyConfig,
+    state: dict[str, Any] | None,
+    stop: StopFlag,
+) -> dict[str, Any]:
     optimizer = make_optimizer(policy, cfg)
     progress = Progress()
     curve: list[dict[str, float]] = []
-    if cfg.resume:
-        state = read_checkpoint(
-            run_dir / "latest.pt", {"kind", "model", "optimizer", "progress", "train_config"}
-        )
-        _check_resumable(state, cfg, pcfg, run_dir / "latest.pt")
+    if state is not None:
         policy.load_state_dict(state["model"])
         optimizer.load_state_dict(state["optimizer"])
         progress = Progress(**state["progress"])
         curve = state["curve"]
+        set_rng_state(state.get("rng", {}))  # process 0's streams (sampling is seeded per update)
     group.broadcast_module(policy)
-    if group.is_main:
-        run_dir.mkdir(parents=True, exist_ok=True)
-        (run_dir / "config.json").write_text(json.dumps(asdict(cfg), indent=2) + "\n")
-    group.barrier()
+    run.write_config(asdict(cfg))
 
     envs, env_ids = make_envs(cfg, group.rank)
-    obs_np, _ = envs.reset(seed=[cfg.seed * 100_003 + progress.update * 7919 + i for i in env_ids])
-    n, t_max = cfg.num_envs, cfg.rollout_steps
+    seed = cfg.run.seed
+    obs_np, _ = envs.reset(seed=[seed * 100_003 + progress.update * 7919 + i for i in env_ids])
+    n, t_max = cfg.rollout.num_envs, cfg.rollout.rollout_steps
     hidden = policy.initial_hidden(n)
     start = torch.ones(n, dtype=torch.bool)
     prev = torch.zeros(n, dtype=torch.long)
@@ -252,25 +298,37 @@ def train(cfg: TrainConfig) -> dict[str, Any]:
         t_max, n, policy_obs(obs_np), (policy.num_layers, policy.hidden_size)
     )
     storage.set_first(policy_obs(obs_np), hidden, start, prev)
-    frames_per_update = t_max * n * group.world_size
-    total_updates = math.ceil(cfg.total_frames / frames_per_update)
-    writer = tensorboard_writer(run_dir) if group.is_main else None
+    frames_per_step = n * group.world_size
+    total = cfg.schedule.total_frames
+    writer = run.tensorboard(purge_step=progress.frames if state is not None else None)
+    bar = ProgressLine(
+        f"train {cfg.mode}", total, progress.frames, enabled=cfg.run.progress and group.is_main
+    )
     digests: list[str] = []
     t_start = time.perf_counter()
     seconds_before = progress.seconds
-    while progress.update < total_updates:
+
+    def save() -> Path | None:
+        return _save(run, policy, optimizer, cfg, pcfg, progress, curve)
+
+    while progress.frames < total:
         u = progress.update
-        optimizer.param_groups[0]["lr"] = actor_lr_at(u, cfg)
+        steps_u = rollout_length(total - progress.frames, frames_per_step, t_max)
+        optimizer.param_groups[0]["lr"] = actor_lr_at(u, cfg.schedule)
         generators = [
-            torch.Generator().manual_seed(cfg.seed * 1_000_003 + u * 997 + i) for i in env_ids
+            torch.Generator().manual_seed(seed * 1_000_003 + u * 997 + i) for i in env_ids
         ]
         t0 = time.perf_counter()
         episodes: list[dict[str, float]] = []
         steps = 0
         env_seconds = 0.0
         policy.eval()
-        for t in range(t_max):
-            if group.should_preempt(u, t, t_max, cfg.sync_fraction, cfg.min_rollout_fraction):
+        for t in range(steps_u):
+            if stop and not group.active:  # one process: stop now; a group agrees below
+                break
+            if group.should_preempt(
+                u, t, steps_u, cfg.ddppo.sync_fraction, cfg.ddppo.min_rollout_fraction
+            ):
                 break
             with torch.no_grad():
                 logits, values, next_hidden = policy.forward_step(
@@ -308,6 +366,9 @@ def train(cfg: TrainConfig) -> dict[str, Any]:
             episodes += _finished_episodes(info)
             hidden, start, prev = next_hidden, terminated_t | truncated_t, executed
             steps = t + 1
+        if stop and not group.active:  # the partial rollout is dropped: the checkpoint is
+            envs.close()  # the state after the last whole update
+            raise Interrupted(stop.signum, save(), f"{progress.frames} frames")
         group.mark_rollout_done(u)
         rollout = storage if steps == t_max else storage.prefix(max(steps, 1))
         with torch.no_grad():
@@ -320,16 +381,16 @@ def train(cfg: TrainConfig) -> dict[str, Any]:
             optimizer,
             rollout,
             cfg.ppo,
-            torch.Generator().manual_seed(cfg.seed + u),
+            torch.Generator().manual_seed(seed + u),
             group if group.active else None,
         )
         rollout.after_update()
         t2 = time.perf_counter()
-        if cfg.record_digests:
+        if cfg.run.record_digests:
             digests.append(param_digest(policy))
         teacher_steps = float(rollout.teacher.sum())
         counts = group.sum_floats(
-            [float(steps * n), teacher_steps, float(len(episodes))]
+            [float(steps * n), teacher_steps, float(len(episodes)), float(bool(stop))]
             + [sum(e[k] for e in episodes) for k in EPISODE_KEYS]
         )
         progress.update += 1
@@ -348,40 +409,45 @@ def train(cfg: TrainConfig) -> dict[str, Any]:
             "episodes": counts[2],
             **{
                 k.replace("ep_", "episode_"): (v / counts[2] if counts[2] else float("nan"))
-                for k, v in zip(EPISODE_KEYS, counts[3:], strict=True)
+                for k, v in zip(EPISODE_KEYS, counts[4:], strict=True)
             },
             **{k: v for k, v in stats.items() if k not in ("lr", "teacher_fraction")},
         }
-        if group.is_main:
-            curve.append(row)
-            _log(writer, row)
-            write_curve(run_dir / "curve.csv", curve)
-            if cfg.progress:
-                print(_line(row, total_updates), file=sys.stderr, flush=True)
-            if progress.update % cfg.ckpt_every == 0 or progress.update == total_updates:
-                _save(run_dir, policy, optimizer, cfg, pcfg, progress, curve)
+        curve.append(row)
+        log_row(writer, row, progress.frames)
+        run.write_curve(curve)
+        bar.update(progress.frames, _line(row))
+        stopping = counts[3] > 0  # any process was asked to stop: all stop after this update
+        last = progress.frames >= total
+        saved = None
+        if progress.update % cfg.run.ckpt_every == 0 or last or stopping:
+            saved = save()
         group.barrier()
+        if stopping and not last:
+            envs.close()
+            bar.close()
+            raise Interrupted(stop.signum or signal.SIGTERM, saved, f"{progress.frames} frames")
     envs.close()
-    if cfg.record_digests:
-        (run_dir / f"digests_rank{group.rank}.json").write_text(json.dumps(digests) + "\n")
+    bar.close()
+    if cfg.run.record_digests:
+        (run.path / f"digests_rank{group.rank}.json").write_text(json.dumps(digests) + "\n")
     summary = {
-        "run_dir": str(run_dir),
+        "run_dir": str(run.path),
         "mode": cfg.mode,
         "updates": progress.update,
         "frames": progress.frames,
+        "total_frames": total,
         "seconds": progress.seconds,
         "steps_per_s": progress.frames / max(progress.seconds, 1e-9),
         "world_size": group.world_size,
-        "num_envs_per_process": cfg.num_envs,
-        "vector": cfg.vector,
+        "num_envs_per_process": n,
+        "vector": cfg.rollout.vector,
         "final": curve[-1] if curve else {},
     }
-    if group.is_main:
-        if writer is not None:
-            writer.close()
-        (run_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    if writer is not None:
+        writer.close()
+    run.write_json("summary.json", summary)
     group.barrier()
-    group.close()
     return summary
 
 
@@ -393,65 +459,37 @@ def _finished_episodes(info: dict[str, Any]) -> list[dict[str, float]]:
     return [{k: float(np.asarray(final[k])[i]) for k in EPISODE_KEYS} for i in np.flatnonzero(mask)]
 
 
-def _check_resumable(
-    state: dict[str, Any], cfg: TrainConfig, pcfg: PolicyConfig, path: Path
-) -> None:
-    if state["kind"] != CHECKPOINT_KIND:
-        raise CheckpointError(f"{path} is a {state['kind']!r} checkpoint, not {CHECKPOINT_KIND!r}")
-    saved = state["train_config"]
-    if saved.get("mode") != cfg.mode:
-        raise CheckpointError(f"{path} was trained with --mode {saved.get('mode')}, not {cfg.mode}")
-    if state.get("policy_config") != asdict(pcfg):
-        raise CheckpointError(f"{path} holds another policy architecture than --il-checkpoint's")
-
-
 def _save(
-    run_dir: Path,
+    run: RunDir,
     policy: RecurrentActorCritic,
     optimizer: torch.optim.Optimizer,
     cfg: TrainConfig,
     pcfg: PolicyConfig,
     progress: Progress,
     curve: list[dict[str, float]],
-) -> None:
-    write_checkpoint(
-        run_dir,
-        {
-            "kind": CHECKPOINT_KIND,
-            "version": __version__,
-            "train_config": asdict(cfg),
-            "policy_config": asdict(pcfg),
-            "model": policy.state_dict(),
-            "optimizer": optimizer.state_dict(),
-            "progress": asdict(progress),
-            "curve": curve,
-        },
-        progress.update,
+) -> Path | None:
+    config = asdict(cfg)
+    state = checkpoint_state(
+        CHECKPOINT_KIND,
+        __version__,
+        config,
+        policy,
+        optimizer,
+        step=progress.update,
+        frames=progress.frames,
+        train_config=config,  # the key older readers (export_policy) look for
+        policy_config=asdict(pcfg),
+        progress=asdict(progress),
+        curve=curve,
     )
+    return run.save(state, progress.frames)
 
 
-def _log(writer: Any, row: dict[str, float]) -> None:
-    step = int(row["frames"])
-    for key, value in row.items():
-        if key in ("update", "frames") or value != value:
-            continue
-        group = (
-            "episode"
-            if key.startswith("episode")
-            else "perf"
-            if key.endswith(("seconds", "per_s")) or key == "rollout_steps"
-            else "train"
-        )
-        writer.add_scalar(f"{group}/{key}", value, step)
-    writer.flush()
-
-
-def _line(row: dict[str, float], total: int) -> str:
+def _line(row: dict[str, float]) -> str:
     return (
-        f"update {int(row['update'])}/{total} frames {int(row['frames'])} "
-        f"success {row['episode_success']:.3f} spl {row['episode_spl']:.3f} "
-        f"({int(row['episodes'])} eps) teacher {row['teacher_fraction']:.3f} "
-        f"{row['steps_per_s']:.0f} steps/s (env {row['env_seconds']:.1f}s, learner "
+        f"update {int(row['update'])} success {row['episode_success']:.3f} "
+        f"spl {row['episode_spl']:.3f} ({int(row['episodes'])} eps) "
+        f"teacher {row['teacher_fraction']:.3f} (env {row['env_seconds']:.1f}s, learner "
         f"{row['learner_seconds']:.1f}s)"
     )
 
@@ -459,32 +497,13 @@ def _line(row: dict[str, float], total: int) -> str:
 # ------------------------------------------------------------------------------ the command
 
 
-def load_config(argv: list[str]) -> TrainConfig:
-    """`--config FILE.yaml` gives defaults (nested `ppo:` allowed); other flags override."""
-    args = list(argv)
-    default = TrainConfig()
-    if "--config" in args:
-        i = args.index("--config")
-        import yaml
-
-        data = yaml.safe_load(Path(args[i + 1]).read_text()) or {}
-        del args[i : i + 2]
-        known = {f.name for f in fields(TrainConfig)}
-        unknown = set(data) - known
-        if unknown:
-            raise SystemExit(f"xgx train: unknown keys in {argv[i + 1]}: {sorted(unknown)}")
-        ppo = replace(objectnav_ppo(), **data.pop("ppo", {}))
-        default = replace(default, ppo=ppo, **data)
-    return tyro.cli(TrainConfig, default=default, args=args)
-
-
 def main(argv: list[str]) -> int:
     cfg = load_config(argv)
     try:
         summary = train(cfg)
-    except CheckpointError as exc:
+    except (CheckpointError, Interrupted) as exc:
         print(f"xgx train: {exc}", file=sys.stderr)
-        return 1
+        return exc.exit_code if isinstance(exc, Interrupted) else 1
     if int(os.environ.get("RANK", "0")) == 0:
         sys.stdout.write(json.dumps(summary) + "\n")
     return 0

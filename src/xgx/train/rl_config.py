@@ -1,0 +1,206 @@
+"""The config of `xgx train`, grouped by concern, and how it is read from YAML and flags.
+
+`TrainConfig` is a tree: `mode` and the groups `start` (where the policy comes from), `env`,
+`rollout`, `schedule` (the frame budget and PIRLNav's actor schedule), `ppo`, `ddppo`, `exploit`
+and `run` (folder, checkpoints, seed, logging). The YAML files in configs/ have the same
+nesting:
+
+    mode: xgx
+    start: {il_checkpoint: runs/il/cpu_frontier_all/latest.pt}
+    rollout: {num_envs: 8, vector: sync, rollout_steps: 64}
+    schedule: {total_frames: 384000, critic_warmup_updates: 60, actor_ramp_updates: 60}
+    ppo: {epochs: 2, num_minibatches: 2}
+
+On the command line every group but `ppo` keeps its old flat flags (`--num-envs`,
+`--total-frames`, `--run-dir`: the groups' prefixes are omitted, their names are unique), and PPO's
+are `--ppo.epochs` etc. as before. `--config FILE.yaml` gives the defaults, flags override them;
+an unknown key in the file or a value outside a `Literal`'s choices is refused by name
+(`xgx.utils.config.from_dict`), counts that must be positive are checked by `validate`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+import tyro
+
+from xgx.algo.ppo import PPOConfig
+from xgx.exploit.module import ExploitRules
+from xgx.policy.objectnav_net import PRESETS
+from xgx.utils.checkpoint import CheckpointError
+from xgx.utils.config import (
+    ResumeArg,
+    check_literals,
+    load_yaml,
+    require_fraction,
+    require_positive,
+    split_config_flag,
+)
+from xgx.utils.runs import fixed_on_resume
+
+CHECKPOINT_KIND = "xgx-rl"
+
+Mode = Literal["ppo", "xgx"]
+Preset = Literal["cpu", "paper"]
+
+
+def objectnav_ppo() -> PPOConfig:
+    """PIRLNav's fine-tuning PPO (2 epochs, 2 minibatches, clip 0.2, grad norm 0.2); `lr` is the
+    critic's, `schedule.actor_lr` the actor's."""
+    return PPOConfig(epochs=2, num_minibatches=2, lr=2.5e-4, entropy_coef=1e-4, max_grad_norm=0.2)
+
+
+@dataclass
+class StartConfig:
+    """Where the policy comes from."""
+
+    il_checkpoint: str | None = None
+    """start from this `xgx il` (or `xgx train`) checkpoint; none: a fresh `preset` policy"""
+    preset: Preset = "cpu"
+    """policy preset when not starting from a checkpoint"""
+
+
+@dataclass
+class EnvConfig:
+    """The ObjectNav environments."""
+
+    split: str = "train"
+    """dataset split (its default cached file)"""
+    dataset: str | None = None
+    """episode file (json.gz); overrides --split"""
+    camera: str = "128"
+    """camera preset: paper, 256, 128 or WxH"""
+    max_episode_steps: int = 500
+    """steps before an episode is truncated"""
+
+
+@dataclass
+class RolloutConfig:
+    """What one process collects per update."""
+
+    num_envs: int = 4
+    """environments per process"""
+    vector: Literal["async", "sync"] = "async"
+    """environments in subprocesses (async) or in this process (sync)"""
+    rollout_steps: int = 64
+    """steps per environment per update (the last update of a run may be shorter)"""
+
+
+@dataclass
+class ScheduleConfig:
+    """The budget and PIRLNav's actor schedule (in updates)."""
+
+    total_frames: int = 100_000
+    """environment steps over all processes; the run stops exactly there (see `xgx.train.rl`)"""
+    actor_lr: float = 2.5e-5
+    """the actor's learning rate after the ramp"""
+    critic_warmup_updates: int = 10
+    """updates with the actor frozen"""
+    actor_ramp_updates: int = 20
+    """updates over which the actor's learning rate ramps from 0 to actor_lr"""
+
+
+@dataclass
+class DDPPOConfig:
+    """Multi-process preemption of stragglers (DD-PPO)."""
+
+    sync_fraction: float = 0.6
+    """stop collecting once this fraction of processes finished (1: never)"""
+    min_rollout_fraction: float = 0.25
+    """a process collects at least this fraction of rollout_steps before it can be preempted"""
+
+
+@dataclass
+class ExploitOptions:
+    """The exploit module and its switch (xgx mode)."""
+
+    delta_m: float = 2.5
+    """switch distance of the exploit module"""
+    exploit_rules: ExploitRules = "default"
+    """the exploit module's rules: 'default' or 'paper' (`xgx.exploit.module.exploit_config`)"""
+
+
+@dataclass
+class RunOptions:
+    """The run folder, checkpoints, seed and logging."""
+
+    run_dir: str = "runs/train/xgx"
+    """output folder (config.yaml, curve.csv, ckpt/, latest.pt, summary.json, TensorBoard)"""
+    resume: ResumeArg = None
+    """continue from run_dir/latest.pt (plain --resume) or from the checkpoint given"""
+    overwrite: bool = False
+    """empty an existing run folder and start over"""
+    ckpt_every: int = 10
+    """updates between checkpoints (and one at the end)"""
+    seed: int = 0
+    """seeds the environments, the action sampling and the minibatches"""
+    threads: int = 1
+    """torch threads per process"""
+    record_digests: bool = False
+    """write a hash of the parameters after every update (multi-process tests)"""
+    progress: bool = True
+    """progress line with steps/s on stderr (process 0)"""
+
+
+@dataclass
+class TrainConfig:
+    """RL fine-tuning on ObjectNav (PPO or XGX), one or many processes (torchrun)."""
+
+    mode: Mode = "xgx"
+    """xgx: the exploit module acts (teacher-forced) in exploit states; ppo: the policy alone"""
+    start: tyro.conf.OmitArgPrefixes[StartConfig] = field(default_factory=StartConfig)
+    env: tyro.conf.OmitArgPrefixes[EnvConfig] = field(default_factory=EnvConfig)
+    rollout: tyro.conf.OmitArgPrefixes[RolloutConfig] = field(default_factory=RolloutConfig)
+    schedule: tyro.conf.OmitArgPrefixes[ScheduleConfig] = field(default_factory=ScheduleConfig)
+    ppo: PPOConfig = field(default_factory=objectnav_ppo)
+    ddppo: tyro.conf.OmitArgPrefixes[DDPPOConfig] = field(default_factory=DDPPOConfig)
+    exploit: tyro.conf.OmitArgPrefixes[ExploitOptions] = field(default_factory=ExploitOptions)
+    run: tyro.conf.OmitArgPrefixes[RunOptions] = field(default_factory=RunOptions)
+
+
+# settings a resumed run may not change (compared by name with the checkpoint's config): the
+# policy's origin and architecture, what it observes, who teaches it, and its random streams
+FIXED_ON_RESUME = ("mode", "il_checkpoint", "preset", "camera", "delta_m", "exploit_rules", "seed")
+
+
+def validate(cfg: TrainConfig) -> TrainConfig:
+    """`ValueError` naming the first setting that makes no sense; returns `cfg`."""
+    check_literals(cfg)
+    require_positive(cfg.rollout, ("num_envs", "rollout_steps"))
+    require_positive(cfg.schedule, ("total_frames",))
+    require_positive(cfg.env, ("max_episode_steps",))
+    require_positive(cfg.run, ("ckpt_every", "threads"))
+    require_positive(cfg.ppo, ("epochs", "num_minibatches", "lr"), prefix="ppo.")
+    require_fraction(cfg.ddppo, ("sync_fraction", "min_rollout_fraction"))
+    for name in ("critic_warmup_updates", "actor_ramp_updates"):
+        if getattr(cfg.schedule, name) < 0:
+            raise ValueError(f"--{name.replace('_', '-')} must not be negative")
+    return cfg
+
+
+def load_config(argv: list[str]) -> TrainConfig:
+    """`--config FILE.yaml` gives the defaults (the nesting of `TrainConfig`), other flags
+    override them; the result is validated."""
+    path, args = split_config_flag(argv)
+    default = load_yaml(TrainConfig, path) if path is not None else TrainConfig()
+    return validate(tyro.cli(TrainConfig, default=default, args=args))
+
+
+def check_resumable(state: dict[str, Any], cfg: TrainConfig, path: Path) -> None:
+    """`CheckpointError` naming what makes `state` (read from `path`) unfit for this run."""
+    if state["kind"] != CHECKPOINT_KIND:
+        raise CheckpointError(f"{path} is a {state['kind']!r} checkpoint, not {CHECKPOINT_KIND!r}")
+    saved = state["train_config"]
+    mode = saved.get("mode")
+    if mode != cfg.mode:
+        raise CheckpointError(f"{path} was trained with --mode {mode}, not {cfg.mode}")
+    fixed_on_resume(saved, asdict(cfg), FIXED_ON_RESUME, str(path))
+    if cfg.start.il_checkpoint is None and "policy_config" in state:
+        fixed_on_resume(
+            state["policy_config"],
+            asdict(PRESETS[cfg.start.preset]()),
+            list(state["policy_config"]),
+            f"{path} (the policy of --preset {cfg.start.preset})",
+        )
