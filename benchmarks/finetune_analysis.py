@@ -17,6 +17,7 @@ from typing import Any
 
 from xgx.bench.benchmark.report import failure_table
 from xgx.eval import failures
+from xgx.task import MAX_STEPS
 
 NAMES = (
     "il_alone",
@@ -34,7 +35,7 @@ def analyse(records: list[dict[str, Any]]) -> dict[str, Any]:
     ends = {"explorer_stop": 0, "exploit_stop": 0, "step_limit": 0}
     p_stop: list[float] = []
     for r in records:
-        if not r.get("called_stop", r["num_steps"] < 500):
+        if not r.get("called_stop", r["num_steps"] < MAX_STEPS):
             ends["step_limit"] += 1
         elif r.get("stopped_by") == "exploit":
             ends["exploit_stop"] += 1

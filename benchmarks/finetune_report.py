@@ -23,6 +23,8 @@ ROWS = [
     ("c_xgx_nostop", "(c) with STOP left to the exploit module"),
 ]
 KEYS = ("success", "spl", "coverage", "scov")
+WINDOW = 10
+"""updates in the curves' running mean: each update ends only a few episodes"""
 
 
 def fmt(summary: dict, key: str) -> str:
@@ -70,15 +72,14 @@ def main(folder: str) -> None:
                 values = [
                     float(r[key]) if r[key] not in ("", "nan") else float("nan") for r in rows
                 ]
-                # a running mean over 10 updates: each update ends only a few episodes
+                windows = [values[max(0, i - WINDOW + 1) : i + 1] for i in range(len(values))]
                 smooth = [
-                    sum(v for v in values[max(0, i - 9) : i + 1] if v == v)
-                    / max(1, sum(1 for v in values[max(0, i - 9) : i + 1] if v == v))
-                    for i in range(len(values))
+                    sum(v for v in w if v == v) / max(1, sum(1 for v in w if v == v))
+                    for w in windows
                 ]
                 ax.plot(frames, smooth, label=mode)
                 what = "per update" if key == "entropy" else "training episodes"
-                ax.set_title(f"{key} ({what}, running mean of 10 updates)", fontsize=9)
+                ax.set_title(f"{key} ({what}, running mean of {WINDOW} updates)", fontsize=9)
         for ax in axes:
             ax.set_xlabel("frames (thousands)")
             ax.grid(alpha=0.3)

@@ -15,6 +15,10 @@ from typing import Any
 from xgx.eval.minigrid_report import plot_returns, summarise
 
 TASKS = {"empty": "Empty-16x16", "fourrooms": "FourRooms", "lava": "LavaCrossingS9N1"}
+THRESHOLD = 0.9
+"""training return whose first crossing is reported (frames to reach it)"""
+AT_FRAMES = 500_000
+"""frames at which the training return is compared (the paper's budget)"""
 
 
 def load_runs(runs: Path) -> dict[str, list[dict[str, Any]]]:
@@ -65,14 +69,15 @@ def main() -> None:
         "episodes.",
         "",
         "| task | algo | seeds | frames | train return (end) | eval policy + exploit | eval policy alone "
-        "| frames to 0.9 (train) | train return at 500k | approx_kl (all) | clipfrac (all) "
+        f"| frames to {THRESHOLD} (train) | train return at {AT_FRAMES // 1000}k "
+        "| approx_kl (all) | clipfrac (all) "
         "| explorer-step approx_kl | teacher-step approx_kl | teacher clipfrac | teacher frac "
         "| entropy (end) |",
         "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for env in sorted(by_env, key=lambda e: list(TASKS).index(e) if e in TASKS else 99):
         results = by_env[env]
-        summary = summarise(results)
+        summary = summarise(results, threshold=THRESHOLD, at_frames=AT_FRAMES)
         summaries[env] = summary
         for r in results:
             shutil.copyfile(
@@ -84,8 +89,8 @@ def main() -> None:
             lines.append(
                 f"| {TASKS.get(env, env)} | {algo.upper()} | {len(s['seeds'])} | {budget} "
                 f"| {fmt(s['train_return_final'])} | {fmt(s.get('eval_policy+exploit'))} "
-                f"| {fmt(s.get('eval_policy'))} | {frames_cell(s['frames_to_0.9'], budget)} "
-                f"| {fmt(s['train_return_at_500000'])} | {fmt(s['approx_kl'], 4)} | {fmt(s['clipfrac'])} "
+                f"| {fmt(s.get('eval_policy'))} | {frames_cell(s[f'frames_to_{THRESHOLD}'], budget)} "
+                f"| {fmt(s[f'train_return_at_{AT_FRAMES}'])} | {fmt(s['approx_kl'], 4)} | {fmt(s['clipfrac'])} "
                 f"| {fmt(s['explore_approx_kl'], 4)} | {fmt(s['teacher_approx_kl'], 4)} "
                 f"| {fmt(s['teacher_clipfrac'])} "
                 f"| {fmt(s['teacher_fraction'])} | {fmt(s['entropy_final'])} |"
