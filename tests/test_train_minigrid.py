@@ -10,6 +10,7 @@ import torch
 
 from xgx.cli import main as cli_main
 from xgx.train.minigrid import RunConfig, build_policy, load_checkpoint, train_run
+from xgx.train.minigrid import main as minigrid_main
 
 TINY = dict(num_envs=4, num_steps=64, eval_episodes=0, tensorboard=False)
 
@@ -54,8 +55,9 @@ def test_cli_run_2000_frames_writes_plot_summary_and_checkpoints(tmp_path: Path)
 
 def test_existing_run_dir_needs_resume_or_overwrite(tmp_path: Path) -> None:
     (tmp_path / "empty__ppo__0").mkdir()
-    with pytest.raises(SystemExit, match="--resume"):
-        cli_main(["minigrid", "--algo", "ppo", "--seeds", "0", "--out-dir", str(tmp_path)])
+    (tmp_path / "empty__ppo__0" / "config.yaml").write_text("{}\n")
+    with pytest.raises(ValueError, match="--resume"):
+        minigrid_main(["--algo", "ppo", "--seeds", "0", "--out-dir", str(tmp_path)])
 
 
 def test_same_seed_gives_same_curve(tmp_path: Path) -> None:

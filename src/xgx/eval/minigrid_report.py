@@ -1,6 +1,6 @@
 """Summaries and plots of MiniGrid runs: return vs frames, mean and min-max band over seeds.
 
-Inputs are the result dicts of `xgx.train_minigrid.train_run` (each with its `curve`, a list of
+Inputs are the result dicts of `xgx.train.minigrid.train_run` (each with its `curve`, a list of
 per-update rows, and its two evaluations).
 """
 
@@ -50,11 +50,15 @@ def _ms(values: list[float]) -> dict[str, float]:
 
 
 def summarise(
-    results: list[dict[str, Any]], threshold: float = 0.9, at_frames: int = 500_000
+    results: list[dict[str, Any]], threshold: float = 0.9, at_frames: int | None = None
 ) -> dict[str, Any]:
     """Per algorithm: final training return, both evaluation returns (mean ± std over seeds),
-    frames until the training return first reaches `threshold`, the return at `at_frames`, and
-    the PPO diagnostics averaged over training (approx_kl, clipfrac, on teacher steps too)."""
+    frames until the training return first reaches `threshold`, the return at `at_frames`
+    (default: the runs' budget; the key names the frames, `train_return_at_{at_frames}`, and
+    `at_frames` is recorded), and the PPO diagnostics averaged over training (approx_kl,
+    clipfrac, on teacher steps too)."""
+    if at_frames is None:
+        at_frames = budget_of(results)
     algos: dict[str, Any] = {}
     for algo in sorted({r["algo"] for r in results}):
         runs = sorted((r for r in results if r["algo"] == algo), key=lambda r: r["seed"])
@@ -91,7 +95,18 @@ def summarise(
             for r in runs
         ]
         algos[algo] = entry
-    return {"env": results[0]["env"] if results else "", "threshold": threshold, "algos": algos}
+    return {
+        "env": results[0]["env"] if results else "",
+        "threshold": threshold,
+        "at_frames": at_frames,
+        "algos": algos,
+    }
+
+
+def budget_of(results: list[dict[str, Any]]) -> int:
+    """The runs' frame budget: `budget_frames` of their results (frames reached, for results
+    written before it was recorded)."""
+    return max((int(r.get("budget_frames", r["frames"])) for r in results), default=0)
 
 
 def plot_returns(results: list[dict[str, Any]], path: Path, title: str = "") -> Path:

@@ -2,45 +2,56 @@
 
 `train_run` is one CleanRL-style top-to-bottom loop: seed, make envs, build agent, allocate
 storage, then per update: collect (the exploit planner overrides the explorer while the goal is
-in view, for `algo="xgx"`), GAE + PPO update, log, checkpoint. `main` is the `xgx minigrid`
-command: it trains every (algo, seed) pair, evaluates each twice ("policy + exploit module" and
-"policy alone"), then writes a plot and `summary.json`.
+in view, for `algo="xgx"`), GAE + PPO update, log, checkpoint. The `xgx minigrid` command (every
+(algo, seed) pair, evaluations, plot, summary) is `xgx.train.minigrid_cmd`.
 
-Frames are environment steps summed over the vector envs. The training-return curve is the
-mean return of the last `return_window` finished training episodes (whatever acted in them).
+Frames are environment steps summed over the vector envs; the budget `frames` is reached
+exactly: every rollout is `num_steps` long but the last, which is cut to the steps left
+(ceil(frames left / num_envs): exact whenever num_envs divides them, as in the committed runs;
+see `xgx.train.rl` for why the batch stays rectangular). A resumed run may use another
+`num_envs`/`num_steps`; the settings that define the agent and its task may not change
+(`FIXED_ON_RESUME`, refused by name before anything is written). The training-return curve is
+the mean return of the last `return_window` finished training episodes (whatever acted in them).
+
+The run folder is `xgx.utils.runs`'s: config.yaml, ckpt/ckpt_{frames}.pt, latest.pt (model,
+optimiser, update, frames, curve, return window, RNG state), curve.csv, result.json, TensorBoard.
 """
 
 from __future__ import annotations
 
-import json
 import math
-import multiprocessing as mp
 import random
-import shutil
 import time
 from collections import deque
 from collections.abc import Callable
-from concurrent.futures import ProcessPoolExecutor
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
 import torch
-import tyro
-import yaml
 
 from xgx import __version__
 from xgx.algo import bootstrap
 from xgx.algo.ppo import PPOConfig, ppo_update
 from xgx.algo.storage import RolloutStorage
-from xgx.envs.minigrid import make_vector_env, resolve_env_id
+from xgx.envs.minigrid import make_vector_env
 from xgx.exploit.grid_bfs import plan_actions
 from xgx.policy.actor_critic import RecurrentActorCritic
 from xgx.policy.grid_encoder import GridEncoder
-from xgx.utils.checkpoint import read_checkpoint, write_checkpoint
-from xgx.utils.runlog import tensorboard_writer, write_curve
+from xgx.utils.checkpoint import CheckpointError, read_checkpoint
+from xgx.utils.config import check_literals, require_positive
+from xgx.utils.runs import (
+    Interrupted,
+    RunDir,
+    StopFlag,
+    checkpoint_state,
+    fixed_on_resume,
+    log_row,
+    set_rng_state,
+)
 
+CHECKPOINT_KIND = "xgx-minigrid"
 Algo = Literal["ppo", "xgx"]
 CURVE_FIELDS = (
     "update",
@@ -109,6 +120,23 @@ class RunConfig:
     """Write TensorBoard events."""
 
 
+# what a resumed run may not change: the agent's architecture, its task and its random streams
+FIXED_ON_RESUME = ("env", "algo", "seed", "hidden_size", "full_action_space")
+CHECKPOINT_KEYS = frozenset({"model", "optimizer", "update", "frames", "config"})
+
+
+def validate(cfg: RunConfig) -> RunConfig:
+    """`ValueError` naming the first setting that makes no sense; returns `cfg`."""
+    check_literals(cfg)
+    require_positive(cfg, ("frames", "num_envs", "num_steps", "hidden_size", "return_window"))
+    require_positive(cfg, ("torch_threads",))
+    require_positive(cfg.ppo, ("epochs", "num_minibatches", "lr"), prefix="ppo.")
+    for name in ("eval_episodes", "checkpoint_every"):
+        if getattr(cfg, name) < 0:
+            raise ValueError(f"--{name.replace('_', '-')} must not be negative")
+    return cfg
+
+
 def set_seed(seed: int) -> None:
     random.seed(seed)
     np.random.seed(seed)
@@ -132,7 +160,7 @@ def run_name(cfg: RunConfig) -> str:
 
 
 def save_checkpoint(
-    run_dir: Path,
+    run: RunDir,
     policy: RecurrentActorCritic,
     optimizer: torch.optim.Optimizer,
     cfg: RunConfig,
@@ -140,29 +168,32 @@ def save_checkpoint(
     frames: int,
     curve: list[dict[str, float]],
     returns_window: deque[float],
-) -> Path:
+) -> Path | None:
     """`ckpt/ckpt_{frames}.pt` and `latest.pt` (written atomically)."""
-    state = {
-        "version": __version__,
-        "config": asdict(cfg),
-        "model": policy.state_dict(),
-        "optimizer": optimizer.state_dict(),
-        "update": update,
-        "frames": frames,
-        "curve": curve,
-        "returns_window": list(returns_window),
-        "rng": {
-            "torch": torch.get_rng_state(),
-            "numpy": np.random.get_state(),
-            "python": random.getstate(),
-        },
-    }
-    return write_checkpoint(run_dir, state, frames)
+    state = checkpoint_state(
+        CHECKPOINT_KIND,
+        __version__,
+        asdict(cfg),
+        policy,
+        optimizer,
+        step=update,
+        frames=frames,
+        update=update,
+        curve=curve,
+        returns_window=list(returns_window),
+    )
+    return run.save(state, frames)
 
 
 def load_checkpoint(path: Path) -> dict[str, Any]:
     """Load a checkpoint written by `save_checkpoint`; a one-line error if it is not one."""
-    return read_checkpoint(path, {"model", "optimizer", "update", "frames", "config"})
+    return read_checkpoint(path, CHECKPOINT_KEYS)
+
+
+def check_resumable(state: dict[str, Any], cfg: RunConfig, path: Path) -> None:
+    if state.get("kind", CHECKPOINT_KIND) != CHECKPOINT_KIND:
+        raise CheckpointError(f"{path} is a {state['kind']!r} checkpoint, not {CHECKPOINT_KIND!r}")
+    fixed_on_resume(state["config"], asdict(cfg), FIXED_ON_RESUME, str(path))
 
 
 # ---------------------------------------------------------------- one run
@@ -182,34 +213,49 @@ def _exploit_override(
 def train_run(
     cfg: RunConfig,
     run_dir: Path,
-    resume: bool = False,
+    resume: bool | str | None = False,
     progress: Callable[[int], None] | None = None,
+    overwrite: bool = False,
+    stop: StopFlag | None = None,
+    lock: bool = True,
 ) -> dict[str, Any]:
-    """Train one run into `run_dir`; returns its result (curve, evaluation, timing)."""
-    torch.set_num_threads(cfg.torch_threads)
-    run_dir.mkdir(parents=True, exist_ok=True)
-    (run_dir / "config.yaml").write_text(yaml.safe_dump(asdict(cfg), sort_keys=False))
-    set_seed(cfg.seed)
+    """Train one run into `run_dir`; returns its result (curve, evaluation, timing).
 
+    `resume`: True (the folder's latest.pt) or a checkpoint path; `overwrite` empties an existing
+    folder; otherwise a non-empty folder is refused (`xgx.utils.runs.RunDir`). `lock=False`
+    when the caller already holds the folder's lock (`xgx minigrid` locks all its runs). A set
+    `stop` flag ends the run after the current update with a checkpoint (`Interrupted`)."""
+    validate(cfg)
+    torch.set_num_threads(cfg.torch_threads)
+    run = RunDir.open(run_dir, resume, overwrite, locked_by_caller=not lock)
+    try:
+        return _train_run(cfg, run, progress, stop or StopFlag())
+    finally:
+        run.close()
+
+
+def _train_run(
+    cfg: RunConfig, run: RunDir, progress: Callable[[int], None] | None, stop: StopFlag
+) -> dict[str, Any]:
+    set_seed(cfg.seed)
     envs = make_vector_env(cfg.env, cfg.num_envs, cfg.full_action_space)
     num_actions = int(envs.single_action_space.n)  # type: ignore[attr-defined]
     policy = build_policy(cfg, num_actions)
     optimizer = torch.optim.Adam(policy.parameters(), lr=cfg.ppo.lr, eps=cfg.ppo.adam_eps)
-    batch = cfg.num_envs * cfg.num_steps
-    num_updates = max(1, math.ceil(cfg.frames / batch))  # at least the budget
 
     update, frames = 0, 0
     curve: list[dict[str, float]] = []
     returns_window: deque[float] = deque(maxlen=cfg.return_window)
-    if resume and (run_dir / "latest.pt").exists():
-        state = load_checkpoint(run_dir / "latest.pt")
+    path = run.resume_checkpoint()
+    if path is not None:  # read and checked before anything in the folder is rewritten
+        state = run.load_resume(CHECKPOINT_KEYS)
+        check_resumable(state, cfg, path)
         policy.load_state_dict(state["model"])
         optimizer.load_state_dict(state["optimizer"])
         update, frames, curve = state["update"], state["frames"], state["curve"]
         returns_window.extend(state["returns_window"])
-        torch.set_rng_state(state["rng"]["torch"])
-        np.random.set_state(state["rng"]["numpy"])
-        random.setstate(state["rng"]["python"])
+        set_rng_state(state["rng"])
+    run.write_config(asdict(cfg))
     # fresh episodes on resume, seeded by the update so a resumed run is itself reproducible
     env_seed = cfg.seed * 100_003 + update * 1_009
     obs_np, _ = envs.reset(seed=[env_seed + i for i in range(cfg.num_envs)])
@@ -223,24 +269,32 @@ def train_run(
         torch.ones(cfg.num_envs, dtype=torch.bool),
         torch.zeros(cfg.num_envs, dtype=torch.long),
     )
-    writer = tensorboard_writer(run_dir) if cfg.tensorboard else None
+    writer = run.tensorboard(frames if path is not None else None) if cfg.tensorboard else None
     ep_return = np.zeros(cfg.num_envs)
     start_time = time.perf_counter()
     start_frames = frames
 
-    while update < num_updates:
+    while frames < cfg.frames:
+        if stop:
+            envs.close()
+            saved = save_checkpoint(
+                run, policy, optimizer, cfg, update, frames, curve, returns_window
+            )
+            raise Interrupted(stop.signum, saved, f"{frames} frames of {run.path.name}")
         t0 = time.perf_counter()
+        steps = max(1, min(cfg.num_steps, math.ceil((cfg.frames - frames) / cfg.num_envs)))
+        rollout = storage if steps == cfg.num_steps else storage.prefix(steps)
         episodes = 0
-        for t in range(cfg.num_steps):
-            hidden, start = storage.hidden[t], storage.episode_start[t]
+        for t in range(steps):
+            hidden, start = rollout.hidden[t], rollout.episode_start[t]
             sampled, dist, values, next_hidden = policy.act(
-                {k: v[t] for k, v in storage.obs.items()}, hidden, start, storage.prev_actions[t]
+                {k: v[t] for k, v in rollout.obs.items()}, hidden, start, rollout.prev_actions[t]
             )
             executed, teacher = _exploit_override(cfg.algo, obs_np["image"], sampled)
             obs_np, reward, terminated, truncated, info = envs.step(executed.numpy())
             truncated = truncated & ~terminated
             final_values = bootstrap.final_values(policy, info, truncated, next_hidden, executed)
-            storage.insert(
+            rollout.insert(
                 actions=executed,
                 logprobs=dist.log_prob(executed),
                 sampled_logprobs=dist.log_prob(sampled),
@@ -260,16 +314,16 @@ def train_run(
                 episodes += 1
         with torch.no_grad():
             _, last_values, _ = policy.forward_step(
-                {k: v[-1] for k, v in storage.obs.items()},
-                storage.hidden[-1],
-                storage.episode_start[-1],
-                storage.prev_actions[-1],
+                {k: v[-1] for k, v in rollout.obs.items()},
+                rollout.hidden[-1],
+                rollout.episode_start[-1],
+                rollout.prev_actions[-1],
             )
-        storage.values[-1] = last_values
-        stats = ppo_update(policy, optimizer, storage, cfg.ppo)
-        storage.after_update()
+        rollout.values[-1] = last_values
+        stats = ppo_update(policy, optimizer, rollout, cfg.ppo)
+        rollout.after_update()
         update += 1
-        frames += batch
+        frames += steps * cfg.num_envs
         row = {
             "update": update,
             "frames": frames,
@@ -277,25 +331,25 @@ def train_run(
             "episodes": episodes,
             "window_full": int(len(returns_window) == cfg.return_window),
             **{k: stats[k] for k in CURVE_FIELDS if k in stats},
-            "steps_per_s": batch / (time.perf_counter() - t0),
+            "steps_per_s": steps * cfg.num_envs / (time.perf_counter() - t0),
         }
         curve.append(row)
-        if writer is not None:
-            _log(writer, row, frames)
+        log_row(writer, row, frames)
         if progress is not None:
-            progress(batch)
-        if cfg.checkpoint_every and update % cfg.checkpoint_every == 0 and update < num_updates:
-            save_checkpoint(run_dir, policy, optimizer, cfg, update, frames, curve, returns_window)
+            progress(steps * cfg.num_envs)
+        if cfg.checkpoint_every and update % cfg.checkpoint_every == 0 and frames < cfg.frames:
+            save_checkpoint(run, policy, optimizer, cfg, update, frames, curve, returns_window)
 
     wall = time.perf_counter() - start_time
-    save_checkpoint(run_dir, policy, optimizer, cfg, update, frames, curve, returns_window)
-    write_curve(run_dir / "curve.csv", curve, CURVE_FIELDS)
+    save_checkpoint(run, policy, optimizer, cfg, update, frames, curve, returns_window)
+    run.write_curve(curve, CURVE_FIELDS)
     result: dict[str, Any] = {
         "name": run_name(cfg),
         "env": cfg.env,
         "algo": cfg.algo,
         "seed": cfg.seed,
         "frames": frames,
+        "budget_frames": cfg.frames,
         "train_wall_s": wall,
         "train_steps_per_s": (frames - start_frames) / wall if wall > 0 else float("nan"),
         "curve": curve,
@@ -305,40 +359,13 @@ def train_run(
             "policy+exploit": evaluate(policy, cfg, cfg.eval_episodes, use_exploit=True),
             "policy": evaluate(policy, cfg, cfg.eval_episodes, use_exploit=False),
         }
-    (run_dir / "result.json").write_text(
-        json.dumps({k: v for k, v in result.items() if k != "curve"}, indent=2)
-    )
+    run.write_json("result.json", {k: v for k, v in result.items() if k != "curve"})
     if writer is not None:
         for mode, ev in result.get("eval", {}).items():
             writer.add_scalar(f"eval/return_{mode.replace('+', '_')}", ev["return_mean"], frames)
         writer.close()
     envs.close()
     return result
-
-
-def _log(writer: Any, row: dict[str, float], frames: int) -> None:
-    writer.add_scalar("charts/episodic_return", row["train_return"], frames)
-    writer.add_scalar("charts/teacher_fraction", row.get("teacher_fraction", 0.0), frames)
-    writer.add_scalar("train/steps_per_s", row["steps_per_s"], frames)
-    for k in (
-        "policy_loss",
-        "value_loss",
-        "entropy",
-        "approx_kl",
-        "clipfrac",
-        "explained_variance",
-    ):
-        if k in row:
-            writer.add_scalar(f"losses/{k}", row[k], frames)
-    for k in (
-        "teacher_approx_kl",
-        "teacher_clipfrac",
-        "explore_approx_kl",
-        "explore_clipfrac",
-        "grad_norm",
-    ):
-        if k in row and row[k] == row[k]:
-            writer.add_scalar(f"losses/{k}", row[k], frames)
 
 
 # ---------------------------------------------------------------- evaluation
@@ -402,144 +429,8 @@ def evaluate(
     }
 
 
-# ---------------------------------------------------------------- the command
-
-
-@dataclass
-class MiniGridCommand:
-    """Train and compare PPO and XGX on a MiniGrid task, then plot and summarise."""
-
-    env: str = "empty"
-    """`empty` (Empty-16x16), `fourrooms`, `lava` (LavaCrossingS9N1) or any MiniGrid id."""
-    algo: tuple[Algo, ...] = ("ppo", "xgx")
-    """Algorithms to train."""
-    seeds: tuple[int, ...] = (0, 1, 2)
-    """One run per seed and algorithm."""
-    frames: int = 500_000
-    """Training budget per run, in environment steps."""
-    out_dir: Path = Path("runs/minigrid")
-    """Experiment folder; runs go to OUT_DIR/{env}__{algo}__{seed}/."""
-    resume: bool = False
-    """Continue each run from its latest.pt."""
-    overwrite: bool = False
-    """Delete existing run folders instead of refusing to start."""
-    jobs: int = 1
-    """Runs trained in parallel processes."""
-    run: RunConfig = field(default_factory=RunConfig)
-    """Options shared by every run (env, algo, seed and frames above take precedence)."""
-
-
-def _run_worker(args: tuple[RunConfig, Path, bool, Any]) -> dict[str, Any]:
-    cfg, run_dir, resume, queue = args
-    return train_run(cfg, run_dir, resume, progress=lambda n: queue.put((run_name(cfg), n)))
-
-
 def main(argv: list[str]) -> int:
-    cmd = tyro.cli(MiniGridCommand, args=argv)
-    resolve_env_id(cmd.env)
-    runs = [
-        replace(cmd.run, env=cmd.env, algo=algo, seed=seed, frames=cmd.frames)
-        for algo in cmd.algo
-        for seed in cmd.seeds
-    ]
-    for cfg in runs:
-        run_dir = cmd.out_dir / run_name(cfg)
-        if run_dir.exists() and not cmd.resume:
-            if not cmd.overwrite:
-                raise SystemExit(f"xgx: {run_dir} exists: pass --resume to continue or --overwrite")
-            shutil.rmtree(run_dir)
-    results = _train_all(runs, cmd)
-    from xgx.eval.minigrid_report import plot_returns, summarise
+    """`xgx minigrid` (`xgx.train.minigrid_cmd.main`)."""
+    from xgx.train.minigrid_cmd import main as command
 
-    summary = summarise(results)
-    stem = cmd.env.replace("/", "_")
-    cmd.out_dir.mkdir(parents=True, exist_ok=True)
-    summary_path = cmd.out_dir / f"summary_{stem}.json"
-    summary_path.write_text(json.dumps(summary, indent=2))
-    plot_path = plot_returns(
-        results, cmd.out_dir / f"return_{stem}.png", title=resolve_env_id(cmd.env)
-    )
-    _print_table(summary)
-    print(f"plot: {plot_path}\nsummary: {summary_path}")
-    return 0
-
-
-def _train_all(runs: list[RunConfig], cmd: MiniGridCommand) -> list[dict[str, Any]]:
-    from rich.progress import (
-        BarColumn,
-        MofNCompleteColumn,
-        Progress,
-        TextColumn,
-        TimeRemainingColumn,
-    )
-
-    columns = (
-        TextColumn("{task.description}"),
-        BarColumn(),
-        MofNCompleteColumn(),
-        TextColumn("{task.fields[sps]:>6.0f} steps/s"),
-        TimeRemainingColumn(),
-    )
-    with Progress(*columns) as bar:
-        tasks = {run_name(c): bar.add_task(run_name(c), total=c.frames, sps=0.0) for c in runs}
-        started = {name: time.perf_counter() for name in tasks}
-        done_frames = dict.fromkeys(tasks, 0)
-
-        def advance(name: str, n: int) -> None:
-            done_frames[name] += n
-            rate = done_frames[name] / max(time.perf_counter() - started[name], 1e-9)
-            bar.update(tasks[name], advance=n, sps=rate)
-
-        def advancer(name: str) -> Callable[[int], None]:
-            started[name] = time.perf_counter()
-            return lambda n: advance(name, n)
-
-        if cmd.jobs <= 1:
-            return [
-                train_run(c, cmd.out_dir / run_name(c), cmd.resume, advancer(run_name(c)))
-                for c in runs
-            ]
-        ctx = mp.get_context("spawn")
-        with ctx.Manager() as manager, ProcessPoolExecutor(cmd.jobs, mp_context=ctx) as pool:
-            queue = manager.Queue()
-            futures = [
-                pool.submit(_run_worker, (c, cmd.out_dir / run_name(c), cmd.resume, queue))
-                for c in runs
-            ]
-            while not all(f.done() for f in futures):
-                while not queue.empty():
-                    advance(*queue.get())
-                time.sleep(0.2)
-            while not queue.empty():
-                advance(*queue.get())
-            return [f.result() for f in futures]
-
-
-def _print_table(summary: dict[str, Any]) -> None:
-    from rich.console import Console
-    from rich.table import Table
-
-    table = Table(title=f"{summary['env']}: return (mean ± std over seeds)")
-    for col in (
-        "algo",
-        "seeds",
-        "train return (end)",
-        "eval policy+exploit",
-        "eval policy",
-        "frames to 0.9",
-    ):
-        table.add_column(col)
-    for algo, s in summary["algos"].items():
-        table.add_row(
-            algo,
-            str(len(s["seeds"])),
-            f"{s['train_return_final']['mean']:.3f} ± {s['train_return_final']['std']:.3f}",
-            _pm(s.get("eval_policy+exploit")),
-            _pm(s.get("eval_policy")),
-            str(s["frames_to_0.9"]),
-        )
-    Console().print(table)
-
-
-def _pm(stat: dict[str, float] | None) -> str:
-    return "-" if stat is None else f"{stat['mean']:.3f} ± {stat['std']:.3f}"
+    return command(argv)

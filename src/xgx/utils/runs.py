@@ -251,10 +251,13 @@ class RunDir:
         resume: str | bool | None = None,
         overwrite: bool = False,
         owner: bool = True,
+        locked_by_caller: bool = False,
     ) -> RunDir:
         """Claim `path` for a run. `resume`: None/False (a new run), True or "latest" (this
         folder's latest.pt) or a checkpoint path. Refuses (RunDirError) a non-empty folder
-        without resume/overwrite, both at once, and a folder locked by a live process."""
+        without resume/overwrite, both at once, and a folder locked by a live process.
+        `owner=False`: another process (torchrun's rank 0) owns it, nothing is written;
+        `locked_by_caller`: the parent process that holds the lock passed the folder on."""
         resume = RESUME_LATEST if resume is True else (resume or None)
         if resume and overwrite:
             raise RunDirError("--resume and --overwrite exclude each other: choose one")
@@ -262,8 +265,9 @@ class RunDir:
         if not owner:
             return run
         run.path.mkdir(parents=True, exist_ok=True)
-        run._lock = RunLock(run.path)
-        run._lock.acquire()
+        if not locked_by_caller:
+            run._lock = RunLock(run.path)
+            run._lock.acquire()
         try:
             others = [p for p in run.path.iterdir() if p.name != LOCK_NAME]
             if others and resume is None:
@@ -599,12 +603,14 @@ class StopFlag:
 class Interrupted(Exception):
     """A run stopped by a signal after saving; `str()` is the one-line message."""
 
-    def __init__(self, signum: int | None, checkpoint: Path | None, done: str) -> None:
-        self.signum = signum
-        self.checkpoint = checkpoint
+    def __init__(self, signum: int | None, checkpoint: Path | str | None, done: str) -> None:
+        self.signum, self.checkpoint, self.done = signum, checkpoint, done
         name = signal.Signals(signum).name if signum else "a stop request"
         saved = f"checkpoint {checkpoint}" if checkpoint is not None else "nothing to save yet"
         super().__init__(f"stopped by {name} at {done}; {saved} (continue with --resume)")
+
+    def __reduce__(self) -> tuple[Any, ...]:  # across processes (xgx minigrid --jobs)
+        return (Interrupted, (self.signum, self.checkpoint, self.done))
 
     @property
     def exit_code(self) -> int:
