@@ -9,10 +9,10 @@ goal category, GPS and compass (as cos/sin); the previous action is embedded by
 
 - `paper`: ResNet-50 at half width, 256x256 RGB, GRU 2 x 2048 (the paper's size; for GPUs).
 - `cpu`: ResNet-9 at base width 16, 64x64 RGB-D (the 128x128 camera area-averaged 2x), GRU
-  1 x 256, small enough to train on 2 CPU cores: a training step costs ~5x less than at
-  128x128 (970 vs 197 frames/s on one core) and 300k demonstration frames fit in 6 GB. Depth is
-  added because at this resolution it is the cheapest cue for free space (the paper's agent sees
-  RGB only); the exploit module and the segmenter keep the camera's full resolution.
+  1 x 256, small enough to train on 2 CPU cores: a training step costs several times less than
+  at 128x128 and the demonstrations fit in memory (measured: results/objectnav/il/README.md).
+  Depth is added because at this resolution it is the cheapest cue for free space (the paper's
+  agent sees RGB only); the exploit module and the segmenter keep the camera's full resolution.
 """
 
 from __future__ import annotations

@@ -5,9 +5,10 @@ of every geom that may be in view (culled by the view wedge and by the rooms vis
 doorways, `portals`), whose colour buffer is the RGB image and whose depth buffer the depth; and
 an ID-colour segmentation pass of the ObjectNav-category geoms alone, whose colour gives each
 pixel's geom (mapped to its category) wherever its depth equals the first pass's (the geom drew
-the front-most surface there). Facts measured on llvmpipe (see DESIGN section 3): `offsamples=0`
-(multisampling costs 2-3x), `stat.extent=1` so `znear`/`zfar` are metres, `mj_camlight` after
-`mj_kinematics`, numpy flag indices as `int(enum)`, `LP_NUM_THREADS=1` with several processes.
+the front-most surface there). Facts found on llvmpipe (see DESIGN section 3): `offsamples=0`
+(multisampling is slower; measured: results/objectnav/README.md), `stat.extent=1` so
+`znear`/`zfar` are metres, `mj_camlight` after `mj_kinematics`, numpy flag indices as
+`int(enum)`, `LP_NUM_THREADS=1` with several processes.
 The cost is per geom, not per pixel, at low resolution, which is why cylinders use few slices.
 
 Camera frame (OpenCV-like, used by `Camera` intrinsics): x right, y down, z forward; pixel
@@ -174,9 +175,9 @@ class HouseRenderer:
     def __init__(self, camera: Camera) -> None:
         from mujoco.rendering.classic import gl_context
 
-        # llvmpipe's rasteriser threads cost more than they save on small frames (measured: 460
-        # vs 370 frames/s at 128x128 on 2 cores, 92 vs 115 at 640x480); it reads this variable
-        # when the process creates its first GL context, and an explicit setting always wins
+        # llvmpipe's rasteriser threads cost more than they save on small frames and pay off
+        # on large ones (measured: results/objectnav/README.md); it reads this variable when the
+        # process creates its first GL context, and an explicit setting always wins
         if camera.width * camera.height <= 256 * 256:
             os.environ.setdefault("LP_NUM_THREADS", "0")
         self.camera = camera
@@ -257,9 +258,9 @@ class HouseRenderer:
         zbuf = self._zbuf[::-1]
         # pass 2: only the geoms of an ObjectNav category, in ID colours. A pixel shows a
         # category where such a geom drew the front-most surface of pass 1: the same depth to
-        # the bit (both passes rasterise the same triangles: measured equal on every pixel of
-        # 750 frames, and the projected-box test would lose its mask otherwise), so whatever
-        # hid it in pass 1 (a wall, a table) need not be drawn again
+        # the bit (both passes rasterise the same triangles: equal on every pixel where
+        # compared, results/objectnav/README.md, and the projected-box test would lose its mask
+        # otherwise), so whatever hid it in pass 1 (a wall, a table) need not be drawn again
         targets = visible & (self._geom_category >= 0)
         semantic = np.full(zbuf.shape, -1, np.int32)
         if targets.any():
