@@ -7,15 +7,18 @@ updates it measures loss and action accuracy on the held-out episodes; every `ev
 updates (and at the end) it can run the policy closed-loop on validation ObjectNav episodes
 (success, SPL), with and without the exploit module. Checkpoints (`ckpt/ckpt_{update}.pt`,
 `latest.pt`) carry the model, optimiser, position in the epoch, GRU state and RNG states, so
-`--resume` continues the same curve; `curve.csv`, `curve.png` and TensorBoard events are written
-to the run folder. Frames/s counts demonstration steps trained on per second of wall time.
+`--resume` (or `--resume CKPT`) continues the same curve; the data split, the batch layout and
+the architecture (`FIXED_ON_RESUME`) cannot change on resume and are refused by name before
+anything is written. The run folder is `xgx.utils.runs`'s (config.yaml, curve.csv, curve.png,
+summary.json, TensorBoard; a non-empty one is refused without `--resume`/`--overwrite`);
+SIGINT/SIGTERM save a checkpoint and stop. Frames/s counts demonstration steps trained on per
+second of wall time.
 """
 
 from __future__ import annotations
 
 import json
 import math
-import random
 import sys
 import time
 from dataclasses import asdict, dataclass
@@ -35,72 +38,28 @@ from xgx.algo.imitation import (
     stream_layout,
 )
 from xgx.policy.actor_critic import RecurrentActorCritic
-from xgx.policy.objectnav_net import PRESETS, PolicyConfig, build_objectnav_policy
+from xgx.policy.objectnav_net import PolicyConfig, build_objectnav_policy
 from xgx.train.demos import Demos, load_demos
-from xgx.utils.checkpoint import CheckpointError, read_checkpoint, write_checkpoint
-from xgx.utils.runlog import tensorboard_writer, write_curve
-
-CHECKPOINT_KIND = "xgx-il"
-
-
-@dataclass
-class ILConfig:
-    """Behaviour cloning of the explorer (inflection weighting, truncated BPTT)."""
-
-    demos: str = "runs/demos/frontier_train"
-    """demonstration folder written by `xgx demos`"""
-    preset: str = "cpu"
-    """policy preset: cpu or paper"""
-    run_dir: str = "runs/il/cpu"
-    """output folder (checkpoints, curve, TensorBoard)"""
-    epochs: float = 10.0
-    """passes over the training episodes"""
-    num_streams: int = 16
-    """episodes trained in parallel (the batch's N)"""
-    chunk_len: int = 32
-    """truncated-BPTT length (the batch's T)"""
-    lr: float = 5e-4
-    """Adam learning rate (cosine decay to 10% over the run)"""
-    weight_decay: float = 0.0
-    max_grad_norm: float = 1.0
-    inflection_coef: float | None = None
-    """weight of inflection steps (default: total steps / inflections, Habitat-Web)"""
-    val_fraction: float = 0.05
-    """held-out fraction of the episodes"""
-    max_episodes: int | None = None
-    """use at most this many (successful) demonstrations"""
-    success_only: bool = True
-    """train on the expert's successful episodes only"""
-    val_every: int = 200
-    """updates between held-out loss/accuracy measurements"""
-    ckpt_every: int = 500
-    """updates between checkpoints"""
-    eval_every: int = 0
-    """updates between closed-loop evaluations (0: only at the end if eval_episodes > 0)"""
-    eval_episodes: int = 0
-    """validation ObjectNav episodes per closed-loop evaluation"""
-    eval_camera: str = "128"
-    """camera of the closed-loop evaluation (the demonstrations' camera)"""
-    seed: int = 0
-    threads: int = 2
-    """torch CPU threads"""
-    resume: bool = False
-    """continue from run_dir/latest.pt"""
-    progress: bool = True
-    image_hw: tuple[int, int] | None = None
-    """override the preset's input resolution (a divisor of the camera's)"""
-    hidden_size: int | None = None
-    """override the preset's GRU width"""
-
-
-def policy_config(cfg: ILConfig) -> PolicyConfig:
-    pcfg = PRESETS[cfg.preset]()
-    if cfg.image_hw is not None:
-        pcfg.image_hw = tuple(cfg.image_hw)  # type: ignore[assignment]
-    if cfg.hidden_size is not None:
-        pcfg.hidden_size = cfg.hidden_size
-    return pcfg
-
+from xgx.train.il_config import (
+    CHECKPOINT_KIND,
+    FIXED_ON_RESUME,
+    REQUIRED_KEYS,
+    ILConfig,
+    policy_config,
+    validate,
+)
+from xgx.utils.checkpoint import CheckpointError
+from xgx.utils.runs import (
+    Interrupted,
+    ProgressLine,
+    RunDir,
+    StopFlag,
+    checkpoint_state,
+    fixed_on_resume,
+    log_row,
+    set_rng_state,
+    stop_on_signals,
+)
 
 # ------------------------------------------------------------------------------ batches
 
@@ -221,34 +180,44 @@ def split_episodes(n: int, fraction: float, seed: int) -> tuple[np.ndarray, np.n
     return np.sort(order[k:]), np.sort(order[:k])
 
 
+def check_resumable(ckpt: dict[str, Any], cfg: ILConfig, pcfg: PolicyConfig, path: Path) -> None:
+    """`CheckpointError` naming what makes the checkpoint unfit for this run."""
+    if ckpt["kind"] != CHECKPOINT_KIND:
+        raise CheckpointError(f"{path} is a {ckpt['kind']!r} checkpoint, not {CHECKPOINT_KIND!r}")
+    fixed_on_resume(ckpt["il_config"], asdict(cfg), FIXED_ON_RESUME, str(path))
+    saved = ckpt.get("policy_config", {})
+    fixed_on_resume(saved, asdict(pcfg), list(saved), f"{path} (its policy)")
+
+
 def train(cfg: ILConfig) -> dict[str, Any]:
+    """Train (or resume) the run `cfg` describes; returns its summary. Raises `Interrupted`
+    after saving when SIGINT/SIGTERM stop it."""
+    validate(cfg)
     torch.set_num_threads(cfg.threads)
-    run_dir = Path(cfg.run_dir)
+    with RunDir.open(cfg.run_dir, cfg.resume, cfg.overwrite) as run, stop_on_signals() as stop:
+        return _train(cfg, run, stop)
+
+
+def _train(cfg: ILConfig, run: RunDir, stop: StopFlag) -> dict[str, Any]:
+    run_dir = run.path
     pcfg = policy_config(cfg)
     torch.manual_seed(cfg.seed)  # before building: the initial weights come from the seed
-    random.seed(cfg.seed)
     policy = build_objectnav_policy(pcfg)
     optimizer = torch.optim.Adam(policy.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     state = State()
     curve: list[dict[str, float]] = []
     hidden = policy.initial_hidden(cfg.num_streams)
-    if cfg.resume:
-        ckpt = read_checkpoint(
-            run_dir / "latest.pt", {"kind", "model", "optimizer", "state", "il_config"}
-        )
-        if ckpt["kind"] != CHECKPOINT_KIND:
-            raise CheckpointError(f"{run_dir / 'latest.pt'} is a {ckpt['kind']!r} checkpoint")
-        if ckpt["policy_config"] != asdict(pcfg):
-            raise CheckpointError(f"{run_dir / 'latest.pt'} was trained with another policy config")
+    path = run.resume_checkpoint()
+    if path is not None:  # read and checked before anything in the folder is rewritten
+        ckpt = run.load_resume(REQUIRED_KEYS)
+        check_resumable(ckpt, cfg, pcfg, path)
         policy.load_state_dict(ckpt["model"])
         optimizer.load_state_dict(ckpt["optimizer"])
         state = State(**ckpt["state"])
         curve = ckpt["curve"]
         hidden = ckpt["hidden"]
-        torch.set_rng_state(ckpt["rng"]["torch"])
-        random.setstate(ckpt["rng"]["python"])
-    run_dir.mkdir(parents=True, exist_ok=True)
-    (run_dir / "config.json").write_text(json.dumps(asdict(cfg), indent=2) + "\n")
+        set_rng_state(ckpt["rng"])
+    run.write_config(asdict(cfg))
 
     t_load = time.perf_counter()
     all_demos = load_demos(cfg.demos, pcfg.image_hw, cfg.success_only, cfg.max_episodes)
@@ -278,12 +247,17 @@ def train(cfg: ILConfig) -> dict[str, Any]:
     layout = layout_of(state.epoch)
     chunks_per_epoch = layout.num_chunks // cfg.chunk_len
     total_updates = int(math.ceil(cfg.epochs * chunks_per_epoch))
-    writer = tensorboard_writer(run_dir)
+    writer = run.tensorboard(purge_step=state.frames if path is not None else None)
+    bar = ProgressLine("il", total_updates, state.update, unit="updates", enabled=cfg.progress)
     window: list[dict[str, float]] = []
     t0 = time.perf_counter()
     seconds_before = state.train_seconds
     policy.train()
     while state.update < total_updates:
+        if stop:
+            writer.close()
+            saved = _save(run, policy, optimizer, cfg, pcfg, state, curve, hidden, info)
+            raise Interrupted(stop.signum, saved, f"update {state.update}")
         if state.chunk >= layout.num_chunks // cfg.chunk_len:
             state.epoch += 1
             state.chunk = 0
@@ -319,12 +293,13 @@ def train(cfg: ILConfig) -> dict[str, Any]:
                 for exploit in (False, True):
                     row.update(closed_loop(policy, cfg, exploit, cfg.eval_episodes))
             curve.append(row)
-            _log(writer, row)
-            _say(cfg, _line(row, total_updates))
-            write_curve(run_dir / "curve.csv", curve)
+            log_row(writer, row, int(row["frames"]), skip=("update", "frames", "epoch"))
+            bar.update(state.update, _line(row))
+            run.write_curve(curve)
         if state.update % cfg.ckpt_every == 0 or state.update == total_updates:
-            _save(run_dir, policy, optimizer, cfg, pcfg, state, curve, hidden, info)
+            _save(run, policy, optimizer, cfg, pcfg, state, curve, hidden, info)
     writer.close()
+    bar.close()
     plot_curve(curve, run_dir / "curve.png", cfg)
     summary = {
         "run_dir": str(run_dir),
@@ -338,7 +313,7 @@ def train(cfg: ILConfig) -> dict[str, Any]:
         "policy_config": asdict(pcfg),
         "parameters": sum(p.numel() for p in policy.parameters()),
     }
-    (run_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    run.write_json("summary.json", summary)
     return summary
 
 
@@ -359,7 +334,7 @@ def _row(
 
 
 def _save(
-    run_dir: Path,
+    run: RunDir,
     policy: RecurrentActorCritic,
     optimizer: torch.optim.Optimizer,
     cfg: ILConfig,
@@ -368,38 +343,28 @@ def _save(
     curve: list[dict[str, float]],
     hidden: torch.Tensor,
     info: dict[str, Any],
-) -> None:
-    write_checkpoint(
-        run_dir,
-        {
-            "kind": CHECKPOINT_KIND,
-            "version": __version__,
-            "il_config": asdict(cfg),
-            "policy_config": asdict(pcfg),
-            "model": policy.state_dict(),
-            "optimizer": optimizer.state_dict(),
-            "state": asdict(state),
-            "curve": curve,
-            "hidden": hidden,
-            "info": info,
-            "rng": {"torch": torch.get_rng_state(), "python": random.getstate()},
-        },
-        state.update,
+) -> Path | None:
+    config = asdict(cfg)
+    ckpt = checkpoint_state(
+        CHECKPOINT_KIND,
+        __version__,
+        config,
+        policy,
+        optimizer,
+        step=state.update,
+        frames=state.frames,
+        il_config=config,  # the key older readers look for
+        policy_config=asdict(pcfg),
+        state=asdict(state),
+        curve=curve,
+        hidden=hidden,
+        info=info,
     )
+    return run.save(ckpt, state.update)
 
 
-def _log(writer: Any, row: dict[str, float]) -> None:
-    step = int(row["frames"])
-    for key, value in row.items():
-        if key in ("update", "frames", "epoch"):
-            continue
-        group = "eval" if key.startswith("eval_") else "val" if key.startswith("val_") else "train"
-        writer.add_scalar(f"{group}/{key}", value, step)
-    writer.flush()
-
-
-def _line(row: dict[str, float], total: int) -> str:
-    parts = [f"update {int(row['update'])}/{total}", f"frames {int(row['frames'])}"]
+def _line(row: dict[str, float]) -> str:
+    parts = [f"frames {int(row['frames'])}"]
     for key in ("loss", "accuracy", "val_loss", "val_accuracy", "val_inflection_accuracy"):
         if key in row:
             parts.append(f"{key} {row[key]:.3f}")
@@ -464,8 +429,8 @@ def main(argv: list[str]) -> int:
     cfg = tyro.cli(ILConfig, args=argv)
     try:
         summary = train(cfg)
-    except CheckpointError as exc:
+    except (CheckpointError, Interrupted) as exc:
         print(f"xgx il: {exc}", file=sys.stderr)
-        return 1
+        return exc.exit_code if isinstance(exc, Interrupted) else 1
     sys.stdout.write(json.dumps(summary) + "\n")
     return 0

@@ -385,6 +385,7 @@ def _train(
             group if group.active else None,
         )
         rollout.after_update()
+        storage.step = 0  # a prefix view's after_update resets the view's counter, not this one
         t2 = time.perf_counter()
         if cfg.run.record_digests:
             digests.append(param_digest(policy))
