@@ -18,7 +18,9 @@ goal category, GPS and compass (as cos/sin); the previous action is embedded by
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Literal
 
 import torch
 from torch import nn
@@ -27,6 +29,7 @@ from torch.nn import functional as F
 from xgx.policy.actor_critic import RecurrentActorCritic
 from xgx.policy.resnet import ResNetEncoder
 from xgx.task.spec import NUM_CATEGORIES
+from xgx.utils.options import check_choice
 
 NUM_ACTIONS = 6
 
@@ -73,7 +76,16 @@ def cpu_preset() -> PolicyConfig:
     return PolicyConfig()
 
 
-PRESETS = {"paper": paper_preset, "cpu": cpu_preset}
+PolicyPreset = Literal["paper", "cpu"]
+"""Names of the policy presets (a config field of this type gets its choices checked by tyro)."""
+PRESETS: dict[str, Callable[[], PolicyConfig]] = {"paper": paper_preset, "cpu": cpu_preset}
+"""the preset of each `PolicyPreset` name (a test keeps the two in step)"""
+
+
+def policy_preset(name: str) -> PolicyConfig:
+    """The config of preset `name`; ValueError naming the presets for any other name."""
+    check_choice("policy preset", name, PolicyPreset)
+    return PRESETS[name]()
 
 
 class ObjectNavEncoder(nn.Module):

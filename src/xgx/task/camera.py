@@ -15,11 +15,21 @@ from dataclasses import dataclass, replace
 
 class PinholeIntrinsics:
     """fx, fy, cx, cy (pixels) of a square-pixel pinhole camera from `width`, `height` and
-    `hfov_rad`; mixed into every camera type (the environment's too) so the formula lives once."""
+    `hfov_rad`; mixed into every camera type (the environment's too) so the formula lives once,
+    and so does the check that they make a camera (run when a dataclass camera is built)."""
 
     width: int
     height: int
     hfov_rad: float
+
+    def __post_init__(self) -> None:
+        name = type(self).__name__
+        if not (self.width > 0 and self.height > 0):
+            raise ValueError(
+                f"{name}: width and height must be positive pixels, got {self.width}x{self.height}"
+            )
+        if not 0.0 < self.hfov_rad < math.pi:
+            raise ValueError(f"{name}: hfov_rad must lie in (0, pi) radians, got {self.hfov_rad!r}")
 
     @property
     def fx(self) -> float:
@@ -73,11 +83,13 @@ CAMERA_PRESETS: dict[str, Camera] = {
 
 
 def camera_preset(name: str) -> Camera:
+    """A named camera (`CAMERA_PRESETS`) or 'WxH' (the paper's camera at W x H pixels, both
+    positive: ValueError otherwise)."""
     if name in CAMERA_PRESETS:
         return CAMERA_PRESETS[name]
-    if "x" in name and all(s.isdigit() for s in name.split("x")):
-        w, h = (int(s) for s in name.split("x"))
-        return replace(Camera(), width=w, height=h)
+    parts = name.split("x")
+    if len(parts) == 2 and all(s.isdigit() for s in parts):
+        return replace(Camera(), width=int(parts[0]), height=int(parts[1]))  # 0x0: ValueError
     raise ValueError(
         f"unknown camera preset {name!r}; expected one of {sorted(CAMERA_PRESETS)} or WxH"
     )

@@ -7,17 +7,20 @@ update, log; every `eval_every` steps the mIoU on validation-house frames; every
 (median class frequency / class frequency) ** `class_weight_power` over the training pixels
 (median-frequency balancing, as RedNet's training): "other" covers ~94% of the pixels.
 
-Run folder `runs/segmenter__{exp}__{seed}__{time}/`: `config.yaml`, TensorBoard events
-(`losses/…`, `charts/…`, `train/…`, `eval/…`), `ckpt/ckpt_{step}.pt` and `latest.pt` (model,
-optimiser, step, RNG states, config, version). `--resume RUN_DIR` continues from its
-`latest.pt` with the config stored there (only `max_minutes` and `progress` come from the
-command line). Frames are cached under `data/segmenter/` keyed by their config.
+Run folder `runs/segmenter__{exp}__{seed}__{time}/` (`xgx.utils.runs`): `config.yaml`,
+TensorBoard events (`losses/…`, `train/…`, `eval/…`), `ckpt/ckpt_{step}.pt` and `latest.pt`
+(model, optimiser, step, RNG states, config, version); an existing non-empty `--run-dir` is
+refused without `--resume` or `--overwrite`. `--resume RUN_DIR` (or `--resume CKPT.pt`, or a
+plain `--resume` with `--run-dir`) continues from that checkpoint with the config stored in it
+(only `max_minutes` and `progress` come from the command line). SIGINT/SIGTERM save a checkpoint
+and stop. Frames are cached under `data/segmenter/` keyed by their config.
 """
 
 from __future__ import annotations
 
 import json
 import math
+import sys
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -27,7 +30,6 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 import tyro
-import yaml
 from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
@@ -38,7 +40,17 @@ from xgx.perception.labels import NUM_CLASSES, to_class
 from xgx.perception.model import ModelConfig, RedNetLite, num_parameters
 from xgx.perception.scores import evaluate_frames
 from xgx.perception.segmenter import LearnedSegmenter, load_checkpoint
-from xgx.utils.checkpoint import write_checkpoint
+from xgx.utils.checkpoint import CheckpointError
+from xgx.utils.config import RESUME_LATEST, ResumeArg, from_dict, require_positive
+from xgx.utils.runs import (
+    Interrupted,
+    RunDir,
+    StopFlag,
+    checkpoint_state,
+    log_row,
+    set_rng_state,
+    stop_on_signals,
+)
 
 CHECKPOINT_VERSION = 1
 
@@ -87,8 +99,11 @@ class TrainConfig:
     """torch CPU threads (the machine is shared)"""
     run_dir: str | None = None
     """run folder (default: runs/segmenter__{exp}__{seed}__{time})"""
-    resume: str | None = None
-    """run folder to continue from its latest.pt"""
+    resume: ResumeArg = None
+    """continue a run: its folder (from its latest.pt), a checkpoint file, or plain --resume
+    with --run-dir"""
+    overwrite: bool = False
+    """empty an existing --run-dir and start over"""
     checkpoint_every: int = 250
     """steps between checkpoints"""
     eval_every: int = 250
@@ -104,20 +119,8 @@ class TrainConfig:
 
 
 def config_from_dict(d: dict[str, Any]) -> TrainConfig:
-    """Inverse of `asdict` for `TrainConfig` (tuples restored)."""
-
-    def frames(f: dict[str, Any]) -> FrameConfig:
-        f = dict(f)
-        f["distance_m"] = tuple(f["distance_m"])
-        f["tilts_deg"], f["tilt_probs"] = tuple(f["tilts_deg"]), tuple(f["tilt_probs"])
-        return FrameConfig(**f)
-
-    d = dict(d)
-    d["frames"], d["val_frames"] = frames(d["frames"]), frames(d["val_frames"])
-    m = d["model"]
-    d["model"] = ModelConfig(widths=tuple(m["widths"]), groups=m["groups"])
-    d["optim"] = OptimConfig(**d["optim"])
-    return TrainConfig(**d)
+    """Inverse of `asdict` for `TrainConfig` (tuples restored, unknown keys refused)."""
+    return from_dict(TrainConfig, d, "the checkpoint's config")
 
 
 # ----------------------------------------------------------------------------------------------
@@ -169,7 +172,7 @@ def learning_rate(step: int, optim: OptimConfig) -> float:
 
 
 def save_checkpoint(
-    run_dir: Path,
+    run: RunDir,
     model: RedNetLite,
     optimizer: torch.optim.Optimizer,
     cfg: TrainConfig,
@@ -177,21 +180,34 @@ def save_checkpoint(
     rng: np.random.Generator,
     weights: torch.Tensor,
     train_seconds: float,
-) -> Path:
+) -> Path | None:
     """`ckpt/ckpt_{step}.pt` and `latest.pt` (written atomically)."""
-    state = {
-        "version": __version__,
-        "checkpoint_version": CHECKPOINT_VERSION,
-        "generator_version": GENERATOR_VERSION,
-        "config": asdict(cfg),
-        "model": model.state_dict(),
-        "optimizer": optimizer.state_dict(),
-        "step": step,
-        "class_weights": weights,
-        "train_seconds": train_seconds,
-        "rng": {"torch": torch.get_rng_state(), "numpy": rng.bit_generator.state},
-    }
-    return write_checkpoint(run_dir, state, step)
+    state = checkpoint_state(
+        "xgx-segmenter",
+        __version__,
+        asdict(cfg),
+        model,
+        optimizer,
+        step=step,
+        frames=step * cfg.optim.batch_size,
+        checkpoint_version=CHECKPOINT_VERSION,
+        generator_version=GENERATOR_VERSION,
+        class_weights=weights,
+        train_seconds=train_seconds,
+    )
+    state["rng"]["generator"] = rng.bit_generator.state  # the batch sampler's own stream
+    return run.save(state, step)
+
+
+def restore_rng(saved: dict[str, Any], rng: np.random.Generator) -> None:
+    """The global streams and the batch sampler's (checkpoints before the run-folder helper
+    saved torch's and, under "numpy", the sampler's only)."""
+    if "generator" in saved:
+        rng.bit_generator.state = saved["generator"]
+        set_rng_state(saved)
+    else:
+        torch.set_rng_state(saved["torch"])
+        rng.bit_generator.state = saved["numpy"]
 
 
 # ----------------------------------------------------------------------------------------------
@@ -203,38 +219,49 @@ def train(
     frames: Frames,
     val: Frames | None,
     run_dir: Path,
-    resume: bool = False,
+    resume: bool | str | None = False,
 ) -> dict[str, Any]:
-    """Train into `run_dir` (continuing from its latest.pt when `resume`); returns a summary
-    (run_dir, step, train_seconds, parameters, history of per-step rows, the model)."""
+    """Train into `run_dir` (continuing from its latest.pt when `resume` is True, or from the
+    checkpoint `resume` names); returns a summary (run_dir, step, train_seconds, parameters,
+    history of per-step rows, the model). Raises `Interrupted` after saving on SIGINT/SIGTERM."""
+    require_positive(cfg.optim, ("steps", "batch_size", "lr"), prefix="optim.")
+    require_positive(cfg, ("checkpoint_every", "torch_threads"))
     torch.set_num_threads(cfg.torch_threads)
-    torch.manual_seed(cfg.seed)
-    rng = np.random.default_rng(cfg.seed)
-    run_dir.mkdir(parents=True, exist_ok=True)
     if frames.rgb.shape[1:3] != (cfg.frames.height, cfg.frames.width):
         raise ValueError(
             f"frames are {frames.rgb.shape[1:3]}, config says "
             f"{(cfg.frames.height, cfg.frames.width)}"
         )
+    with RunDir.open(run_dir, resume, cfg.overwrite) as run, stop_on_signals() as stop:
+        return _train(cfg, frames, val, run, stop)
+
+
+def _train(
+    cfg: TrainConfig, frames: Frames, val: Frames | None, run: RunDir, stop: StopFlag
+) -> dict[str, Any]:
+    run_dir = run.path
+    torch.manual_seed(cfg.seed)
+    rng = np.random.default_rng(cfg.seed)
     model = RedNetLite(cfg.model)
     optimizer = torch.optim.AdamW(
         model.parameters(), lr=cfg.optim.lr, weight_decay=cfg.optim.weight_decay
     )
     weights = class_weights(frames.semantic, cfg.optim.class_weight_power)
     step, train_seconds = 0, 0.0
-    if resume:
-        state = load_checkpoint(run_dir / "latest.pt")
+    path = run.resume_checkpoint()
+    if path is not None:
+        state = run.load_resume({"model", "optimizer", "step", "config"})
         model.load_state_dict(state["model"])
         optimizer.load_state_dict(state["optimizer"])
         step, train_seconds = int(state["step"]), float(state["train_seconds"])
         weights = state["class_weights"]
-        torch.set_rng_state(state["rng"]["torch"])
-        rng.bit_generator.state = state["rng"]["numpy"]
+        restore_rng(state["rng"], rng)
     else:
-        (run_dir / "config.yaml").write_text(yaml.safe_dump(asdict(cfg), sort_keys=False))
-    writer = _writer(run_dir) if cfg.tensorboard else None
+        run.write_config(asdict(cfg))
+    writer = run.tensorboard(step if path is not None else None) if cfg.tensorboard else None
     hw = (cfg.frames.height, cfg.frames.width)
     history: list[dict[str, float]] = []
+    saved: Path | None = None
     t_start = time.perf_counter()
     columns = (
         TextColumn("train segmenter"),
@@ -266,11 +293,11 @@ def train(
             row = {"step": step, "loss": loss_value, "lr": lr}
             if writer is not None:
                 pixel_acc = float((logits.argmax(1) == target).float().mean())
-                writer.add_scalar("losses/cross_entropy", loss_value, step)
-                writer.add_scalar("charts/lr", lr, step)
-                writer.add_scalar("charts/steps_per_s", sps, step)
-                writer.add_scalar("train/pixel_accuracy", pixel_acc, step)
-            out_of_time = cfg.max_minutes is not None and elapsed > 60 * cfg.max_minutes
+                tb = {"cross_entropy": loss_value, "lr": lr, "steps_per_s": sps}
+                log_row(writer, {**tb, "pixel_accuracy": pixel_acc}, step)
+            out_of_time = bool(stop) or (
+                cfg.max_minutes is not None and elapsed > 60 * cfg.max_minutes
+            )
             last = step == cfg.optim.steps or out_of_time
             if val is not None and cfg.eval_every > 0 and (step % cfg.eval_every == 0 or last):
                 seg = LearnedSegmenter(model, hw, cfg.threshold)
@@ -284,8 +311,8 @@ def train(
                 bar.console.print(f"step {step}: loss {loss_value:.3f}, val mIoU {ev['miou']:.3f}")
             history.append(row)
             if step % cfg.checkpoint_every == 0 or last:
-                save_checkpoint(
-                    run_dir,
+                saved = save_checkpoint(
+                    run,
                     model,
                     optimizer,
                     cfg,
@@ -298,6 +325,8 @@ def train(
                 break
     if writer is not None:
         writer.close()
+    if stop:
+        raise Interrupted(stop.signum, saved, f"step {step}")
     return {
         "run_dir": str(run_dir),
         "step": step,
@@ -308,27 +337,42 @@ def train(
     }
 
 
-def _writer(run_dir: Path) -> Any:
-    from torch.utils.tensorboard import SummaryWriter
-
-    return SummaryWriter(str(run_dir))
+def resume_target(cfg: TrainConfig) -> tuple[Path, Path]:
+    """(run folder, checkpoint) of `--resume`: a folder (its latest.pt), a checkpoint file (in
+    --run-dir, or in the run folder it lies in), or plain --resume with --run-dir."""
+    assert cfg.resume is not None
+    if cfg.resume == RESUME_LATEST:
+        if cfg.run_dir is None:
+            raise ValueError("a plain --resume needs --run-dir (or give --resume RUN_DIR)")
+        return Path(cfg.run_dir), Path(cfg.run_dir) / "latest.pt"
+    target = Path(cfg.resume)
+    if target.is_dir():
+        return target, target / "latest.pt"
+    folder = target.parent.parent if target.parent.name == "ckpt" else target.parent
+    return Path(cfg.run_dir) if cfg.run_dir else folder, target
 
 
 def main(argv: list[str]) -> int:
     cfg = tyro.cli(TrainConfig, args=argv)
+    resume: str | None = None
     if cfg.resume is not None:
-        run_dir = Path(cfg.resume)
-        stored = yaml.safe_load((run_dir / "config.yaml").read_text())
+        run_dir, ckpt = resume_target(cfg)
         cli = cfg
-        cfg = config_from_dict(stored)
+        cfg = config_from_dict(load_checkpoint(ckpt)["config"])
         cfg.max_minutes, cfg.progress, cfg.resume = cli.max_minutes, cli.progress, cli.resume
+        cfg.overwrite = False
+        resume = str(ckpt)
     else:
         stamp = time.strftime("%Y%m%d-%H%M%S")
         run_dir = Path(cfg.run_dir or f"runs/segmenter__{cfg.exp_name}__{cfg.seed}__{stamp}")
     torch.set_num_threads(cfg.torch_threads)
     frames = load_or_render(cfg.frames, cfg.progress, cfg.cache_frames)
     val = load_or_render(cfg.val_frames, cfg.progress, cfg.cache_frames) if cfg.eval_every else None
-    result = train(cfg, frames, val, run_dir, resume=cfg.resume is not None)
+    try:
+        result = train(cfg, frames, val, run_dir, resume=resume)
+    except (CheckpointError, Interrupted) as exc:
+        print(f"xgx segmenter train: {exc}", file=sys.stderr)
+        return exc.exit_code if isinstance(exc, Interrupted) else 1
     last = result["history"][-1] if result["history"] else {}
     print(
         json.dumps(
