@@ -12,6 +12,7 @@ an explorer that has `observe(action)` is told the executed action.
 
 from __future__ import annotations
 
+import dataclasses
 from collections import Counter
 from dataclasses import dataclass, field
 from typing import Any, Protocol
@@ -22,12 +23,15 @@ from xgx.exploit.camera import PinholeCamera
 from xgx.exploit.module import (
     ExploitConfig,
     ExploitModule,
+    ExploitRules,
     exploit_config,
     parse_stop_distances,
 )
+from xgx.exploit.planner import PlannerConfig
 from xgx.exploit.switch import PhaseSwitch, SwitchConfig
 from xgx.perception.interface import Segmenter
 from xgx.task.spec import LOOK_DOWN, LOOK_UP, TaskSpec
+from xgx.utils.options import declares_options, field_types, typed_options
 
 
 class Explorer(Protocol):
@@ -210,6 +214,25 @@ def tilt_of(env: Any) -> TiltTracker:
     return TiltTracker(initial, float(motion.tilt_step_rad), float(motion.max_tilt_rad), initial)
 
 
+TASK_PLANNER_FIELDS = ("agent_radius_m", "step_m", "turn_rad")
+"""planner fields the environment's task sets (`PlannerConfig.for_task`): not options"""
+
+
+def lastmile_option_types() -> dict[str, Any]:
+    """The options of `exploit_lastmile` and their types: the scalar fields of `SwitchConfig`,
+    `PlannerConfig` and `ExploitConfig` (the first one holding a name wins, as it is set),
+    `stop_distances` and `exploit_rules`."""
+    found: dict[str, Any] = {}
+    for cls, exclude in (
+        (ExploitConfig, ("planner", "stop_distance_by_category_m", "category_names")),
+        (PlannerConfig, TASK_PLANNER_FIELDS),
+        (SwitchConfig, ()),
+    ):
+        found.update(field_types(cls, exclude))
+    return {**found, "stop_distances": str, "exploit_rules": ExploitRules}
+
+
+@declares_options(lastmile_option_types)
 def exploit_lastmile(env: Any, **options: Any) -> CompositeAgent:
     """`--agent exploit_lastmile`: the exploit module with a turning explorer. Options:
     the fields of `SwitchConfig`, `ExploitConfig` and `PlannerConfig` by name (`delta_m`,
@@ -217,20 +240,20 @@ def exploit_lastmile(env: Any, **options: Any) -> CompositeAgent:
     `stop_distances` ('calibrated', the default: the per-category table of the stop measure;
     'fixed': `stop_distance_m` for every category; or 'bed=1.0,chair=1.05,...', see
     `xgx.exploit.module.parse_stop_distances`) and `exploit_rules` ('default', or 'paper': start
-    from the paper's rules, `xgx.exploit.module.paper_exploit_config`, before the other options)."""
-    switch = SwitchConfig()
-    exploit = exploit_config(str(options.pop("exploit_rules", "default")))
-    for key, value in options.items():
-        if key == "stop_distances":
-            exploit.stop_distance_by_category_m = parse_stop_distances(str(value))
-        elif hasattr(switch, key):
-            setattr(switch, key, type(getattr(switch, key))(value))
-        elif hasattr(exploit.planner, key):
-            setattr(exploit.planner, key, type(getattr(exploit.planner, key))(value))
-        elif hasattr(exploit, key):
-            setattr(exploit, key, type(getattr(exploit, key))(value))
-        else:
-            raise ValueError(f"exploit_lastmile: unknown option {key!r}")
+    from the paper's rules, `xgx.exploit.module.paper_exploit_config`, before the other options).
+    Values are text or objects, coerced by the fields' types (`xgx.utils.options`)."""
+    typed = typed_options(options, lastmile_option_types(), "exploit_lastmile")
+    exploit = exploit_config(typed.pop("exploit_rules", "default"))
+    stop_distances = typed.pop("stop_distances", None)
+    switch_keys = set(field_types(SwitchConfig))
+    planner_keys = set(field_types(PlannerConfig)) - switch_keys
+    switch = SwitchConfig(**{k: typed.pop(k) for k in list(typed) if k in switch_keys})
+    planner = {k: typed.pop(k) for k in list(typed) if k in planner_keys}
+    if stop_distances is not None:
+        typed["stop_distance_by_category_m"] = parse_stop_distances(stop_distances)
+    exploit = dataclasses.replace(  # what is left are ExploitConfig's fields
+        exploit, planner=dataclasses.replace(exploit.planner, **planner), **typed
+    )
     return CompositeAgent(
         ScanExplorer(), camera_of(env), switch, exploit, tilt=tilt_of(env), task=task_of(env)
     )
@@ -242,6 +265,7 @@ def with_segmenter(agent: Any, segmenter: Segmenter) -> Any:
     return agent
 
 
+@declares_options(lastmile_option_types)
 def exploit_lastmile_learned(
     env: Any,
     checkpoint: str | None = None,

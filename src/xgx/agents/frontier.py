@@ -26,7 +26,7 @@ from scipy import ndimage
 from xgx.agents.composite import CompositeAgent, camera_of, task_of, tilt_of
 from xgx.exploit.camera import PinholeCamera, agent_pose, agent_to_episode, backproject
 from xgx.exploit.local_map import LocalMap
-from xgx.exploit.module import exploit_config
+from xgx.exploit.module import ExploitRules, exploit_config
 from xgx.exploit.planner import PlannerConfig, plan
 from xgx.exploit.switch import SwitchConfig
 from xgx.task.spec import MOVE_FORWARD, STOP, TURN_LEFT, TaskSpec
@@ -202,7 +202,7 @@ class FrontierExplorer:
 
 
 def frontier_expert(
-    env: Any, delta_m: float = 5.0, exploit_rules: str = "default"
+    env: Any, delta_m: float = 5.0, exploit_rules: ExploitRules = "default"
 ) -> CompositeAgent:
     """`--agent frontier`: frontier exploration until the goal is seen within `delta_m`, then
     the exploit module (ground-truth semantics; `exploit_rules` 'default' or 'paper', see

@@ -18,11 +18,11 @@ import numpy as np
 import torch
 
 from xgx.agents.composite import CompositeAgent, camera_of, task_of, tilt_of
-from xgx.exploit.module import exploit_config
+from xgx.exploit.module import ExploitRules, exploit_config
 from xgx.exploit.switch import SwitchConfig
 from xgx.policy.actor_critic import RecurrentActorCritic
 from xgx.policy.objectnav_net import PolicyConfig, build_objectnav_policy
-from xgx.utils.checkpoint import read_checkpoint
+from xgx.utils.checkpoint import CheckpointError, read_checkpoint
 
 OBS_KEYS = ("rgb", "depth", "objectgoal", "gps", "compass")
 
@@ -49,7 +49,7 @@ def load_policy(path: str | Path) -> tuple[RecurrentActorCritic, PolicyConfig]:
         policy.load_state_dict(state["model"])
     except RuntimeError as exc:
         first = str(exc).splitlines()[0]
-        raise RuntimeError(f"checkpoint {path} does not fit its policy config: {first}") from exc
+        raise CheckpointError(f"checkpoint {path} does not fit its policy config: {first}") from exc
     policy.eval()
     return policy, cfg
 
@@ -129,7 +129,7 @@ def policy_agent(
     segmenter: str | None = None,
     threshold: float = 0.5,
     min_component_pixels: int = 0,
-    exploit_rules: str = "default",
+    exploit_rules: ExploitRules = "default",
 ) -> PolicyExplorer | CompositeAgent:
     """`--agent policy`: options `checkpoint` (path), `exploit` (decomposition at inference),
     `deterministic` (argmax), `seed` (sampling), `delta_m` (the switch distance),

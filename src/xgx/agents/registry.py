@@ -3,17 +3,22 @@
 An agent is any object with `reset()` (called at each episode start) and `act(obs) -> int`
 (a Habitat action id). A factory receives the environment, so privileged agents (experts,
 oracles) can read its state (`env.unwrapped.grid`, `.goal_field`, `.pose`), and the options
-given as `--agent-option KEY=VALUE`. To add an agent, add one line to `AGENTS`:
-`"name": "module.path:factory"`; the module is imported only when that agent is used.
+given as `--agent-option KEY=VALUE`, typed by the factory's annotations (a factory that takes
+`**options` declares theirs with `xgx.utils.options.declares_options`): text is coerced by that
+type, an unknown key or a bad value is refused with what is allowed (`xgx.utils.options`). To
+add an agent, add one line to `AGENTS`: `"name": "module.path:factory"`; the module is imported
+only when that agent is used.
 """
 
 from __future__ import annotations
 
 import importlib
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from typing import Any, Protocol
 
 import numpy as np
+
+from xgx.utils.options import option_types, split_items, typed_options
 
 
 class Agent(Protocol):
@@ -71,6 +76,13 @@ def factory(name: str) -> Callable[..., Agent]:
     return found
 
 
+def agent_options(name: str, items: Iterable[str]) -> dict[str, Any]:
+    """`--agent-option KEY=VALUE ...` of agent `name`, each value typed by its factory."""
+    return typed_options(split_items(items, "agent option"), option_types(factory(name)), name)
+
+
 def make_agent(name: str, env: Any, **options: Any) -> Agent:
-    """Build agent `name` for `env`; `options` go to its factory."""
-    return factory(name)(env, **options)
+    """Build agent `name` for `env`; `options` (text or objects, checked and coerced by the
+    factory's declared types) go to its factory."""
+    build = factory(name)
+    return build(env, **typed_options(options, option_types(build), name))
