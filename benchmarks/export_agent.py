@@ -71,6 +71,11 @@ def main(argv: list[str] | None = None) -> int:
         "--check", action="store_true", help="compare the export with --out, write nothing"
     )
     args = parser.parse_args(argv)
+    if not Path(args.checkpoint).exists():  # the run folder is not in the repository
+        sys.stderr.write(
+            f"{args.checkpoint} does not exist: train it first (benchmarks/finetune.sh)\n"
+        )
+        return 2
     if args.check:
         problems = differences(args.checkpoint, args.out)
         print(

@@ -352,6 +352,8 @@ def test_export_keeps_exactly_the_shipped_keys(
     different run."""
     export_agent = _export_module()
     monkeypatch.chdir(tmp_path)
+    assert export_agent.main([]) == 2  # no run folder: said, nothing written
+    assert not Path(export_agent.SHIPPED).exists()
     run = {
         "kind": "xgx-rl",
         "version": "0.1.0",
