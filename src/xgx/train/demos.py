@@ -3,7 +3,11 @@
 A demonstration folder holds `meta.json` (expert, dataset and its sha256, camera, chunk size) and
 `chunk_{c:05d}.npz` files; chunk c holds the episodes [c*K, (c+1)*K) of the dataset (K =
 `episodes_per_chunk`), written atomically, so an interrupted recording resumes by skipping the
-chunks that exist, and `--jobs N` records chunks in N processes. Each chunk (numpy, compressed):
+chunks that exist (resuming is the default here: `meta.json` must match, so chunks of another
+recording are never mixed in; `--overwrite` empties the folder), and `--jobs N` records chunks in
+N processes, which die with this one. The folder is locked while a recording runs
+(`xgx.utils.runs`); SIGINT/SIGTERM stop it between episodes with one line, keeping the whole
+chunks written so far. Each chunk (numpy, compressed):
 
 | array | dtype, shape | meaning |
 |---|---|---|
@@ -35,7 +39,17 @@ import numpy as np
 import tyro
 
 from xgx.envs.objectnav import dataset as ds
+from xgx.utils.config import require_positive
 from xgx.utils.hashing import file_sha256
+from xgx.utils.runs import (
+    RESUME_LATEST,
+    Interrupted,
+    RunDir,
+    StopFlag,
+    child_init,
+    stop_on_signals,
+    write_json,
+)
 
 META_VERSION = 1
 
@@ -56,6 +70,8 @@ class DemosConfig:
     """camera preset of the recorded frames"""
     out_dir: str = "runs/demos/frontier_train"
     """output folder; an existing one is resumed (its meta must match)"""
+    overwrite: bool = False
+    """empty an existing output folder and record from the start"""
     episodes_per_chunk: int = 16
     """episodes per chunk file (the unit of resumption)"""
     jobs: int = 1
@@ -211,7 +227,9 @@ def write_chunk(path: Path, episodes: list[tuple[int, dict[str, Any]]]) -> None:
     tmp.replace(path)
 
 
-def _record_chunk(args: tuple[DemosConfig, str, int, int, str]) -> dict[str, Any]:
+def _record_chunk(
+    args: tuple[DemosConfig, str, int, int, str], stop: StopFlag | None = None
+) -> dict[str, Any]:
     cfg, dataset_path, chunk, n, out_dir = args
     env, agent = _worker_env(cfg, dataset_path)
     k = cfg.episodes_per_chunk
@@ -219,6 +237,8 @@ def _record_chunk(args: tuple[DemosConfig, str, int, int, str]) -> dict[str, Any
     t0 = time.perf_counter()
     episodes = []
     for i in indices:
+        if stop:  # the chunk is not written: a resumed recording records it again
+            raise Interrupted(stop.signum, None, f"chunk {chunk}")
         try:
             episodes.append((i, record_episode(env, agent, i)))
         except Exception as exc:  # name the episode; the chunk is not written, resume retries it
@@ -233,9 +253,11 @@ def _record_chunk(args: tuple[DemosConfig, str, int, int, str]) -> dict[str, Any
     }
 
 
-def _init_worker() -> None:
+def _init_worker(parent_pid: int | None = None) -> None:
     os.environ.setdefault("MUJOCO_GL", "egl")
     os.environ["LP_NUM_THREADS"] = "1"
+    if parent_pid is not None:  # a worker process: die with the parent, leave Ctrl-C to it
+        child_init(parent_pid)
 
 
 def record(cfg: DemosConfig) -> dict[str, Any]:
@@ -246,28 +268,53 @@ def record(cfg: DemosConfig) -> dict[str, Any]:
     dataset_path = cfg.dataset or str(ds.default_split(cfg.split))
     n_all = len(ds.load(dataset_path))
     n = n_all if cfg.episodes is None else min(cfg.episodes, n_all)
-    out = Path(cfg.out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    require_positive(cfg, ("episodes_per_chunk", "jobs", "episodes"))
+    resume = None if cfg.overwrite else RESUME_LATEST  # see the module docstring
+    with RunDir.open(cfg.out_dir, resume, cfg.overwrite) as run, stop_on_signals() as stop:
+        return _record(cfg, dataset_path, n, run.path, stop)
+
+
+def _record(
+    cfg: DemosConfig, dataset_path: str, n: int, out: Path, stop: StopFlag
+) -> dict[str, Any]:
     meta = meta_of(cfg, dataset_path, n)
     meta_file = out / "meta.json"
     if meta_file.exists():
         check_meta(json.loads(meta_file.read_text()), meta, meta_file)
-    meta_file.write_text(json.dumps(meta, indent=2) + "\n")
+    write_json(meta_file, meta)
     k = cfg.episodes_per_chunk
     chunks = [c for c in range((n + k - 1) // k) if not chunk_path(out, c).exists()]
     todo = [(cfg, dataset_path, c, n, str(out)) for c in chunks]
     done_before = n - sum(min((c + 1) * k, n) - c * k for c in chunks)
     t0 = time.perf_counter()
     results: list[dict[str, Any]] = []
+
+    def stopped() -> Interrupted:
+        on_disk = len(list(out.glob("chunk_*[0-9].npz")))
+        where = f"{on_disk} of {(n + k - 1) // k} chunks on disk in {out}"
+        return Interrupted(stop.signum, None, where, "rerun the same command to resume")
+
     with _progress(cfg.progress, n, done_before, f"demos {cfg.expert}") as advance:
         if cfg.jobs <= 1:
             _init_worker()
             for args in todo:
-                results.append(_record_chunk(args))
+                try:
+                    results.append(_record_chunk(args, stop))
+                except Interrupted:
+                    raise stopped() from None
                 advance(results[-1]["episodes"])
         else:
-            with mp.get_context("spawn").Pool(cfg.jobs, initializer=_init_worker) as pool:
-                for result in pool.imap_unordered(_record_chunk, todo):
+            ctx = mp.get_context("spawn")
+            with ctx.Pool(cfg.jobs, initializer=_init_worker, initargs=(os.getpid(),)) as pool:
+                it = pool.imap_unordered(_record_chunk, todo)
+                while len(results) < len(todo):
+                    if stop:
+                        pool.terminate()  # half-recorded chunks are never written
+                        raise stopped()
+                    try:
+                        result = it.next(timeout=0.5)
+                    except mp.TimeoutError:
+                        continue
                     results.append(result)
                     advance(result["episodes"])
     seconds = time.perf_counter() - t0
@@ -283,7 +330,7 @@ def record(cfg: DemosConfig) -> dict[str, Any]:
             "jobs": cfg.jobs,
         }
     )
-    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    write_json(out / "summary.json", summary)
     return summary
 
 
@@ -421,6 +468,10 @@ def load_demos(
 
 def main(argv: list[str]) -> int:
     cfg = tyro.cli(DemosConfig, args=argv)
-    summary = record(cfg)
+    try:
+        summary = record(cfg)
+    except Interrupted as exc:
+        print(f"xgx demos: {exc}", file=sys.stderr)
+        return exc.exit_code
     sys.stdout.write(json.dumps({**summary, "config": asdict(cfg)}) + "\n")
     return 0

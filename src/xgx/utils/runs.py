@@ -603,14 +603,20 @@ class StopFlag:
 class Interrupted(Exception):
     """A run stopped by a signal after saving; `str()` is the one-line message."""
 
-    def __init__(self, signum: int | None, checkpoint: Path | str | None, done: str) -> None:
-        self.signum, self.checkpoint, self.done = signum, checkpoint, done
+    def __init__(
+        self,
+        signum: int | None,
+        checkpoint: Path | str | None,
+        done: str,
+        hint: str = "continue with --resume",
+    ) -> None:
+        self.signum, self.checkpoint, self.done, self.hint = signum, checkpoint, done, hint
         name = signal.Signals(signum).name if signum else "a stop request"
-        saved = f"checkpoint {checkpoint}" if checkpoint is not None else "nothing to save yet"
-        super().__init__(f"stopped by {name} at {done}; {saved} (continue with --resume)")
+        saved = f"; checkpoint {checkpoint}" if checkpoint is not None else ""
+        super().__init__(f"stopped by {name} at {done}{saved} ({hint})")
 
     def __reduce__(self) -> tuple[Any, ...]:  # across processes (xgx minigrid --jobs)
-        return (Interrupted, (self.signum, self.checkpoint, self.done))
+        return (Interrupted, (self.signum, self.checkpoint, self.done, self.hint))
 
     @property
     def exit_code(self) -> int:
