@@ -4,6 +4,11 @@ Each subcommand lives in the module that owns it and exposes `main(argv: list[st
 which parses its own typed dataclass config with `tyro`. The table below maps a command path
 (e.g. `xgx bench trainer`) to that function; the longest matching prefix wins, so independent
 layers register their commands here without touching each other's code.
+
+Bad input (a `ValueError`, e.g. a malformed dataset or agent option, a `FileNotFoundError`, or a
+`CheckpointError`) is reported here, once for every command: one line `xgx COMMAND: message` on
+stderr and exit status 2. Any other exception is a bug and keeps its traceback; `--debug`
+anywhere on the command line, or `XGX_DEBUG=1`, shows the traceback of bad input too.
 """
 
 from __future__ import annotations
@@ -12,6 +17,8 @@ import importlib
 import os
 import sys
 from collections.abc import Callable, Sequence
+
+from xgx.utils.options import TRUE_WORDS
 
 # command path -> (module, function, one-line help)
 COMMANDS: dict[tuple[str, ...], tuple[str, str, str]] = {
@@ -60,9 +67,31 @@ def resolve(argv: Sequence[str]) -> tuple[Callable[[list[str]], int], list[str]]
     return None
 
 
+DEBUG_FLAG = "--debug"
+DEBUG_ENV = "XGX_DEBUG"
+
+
+def input_errors() -> tuple[type[Exception], ...]:
+    """The exception types that mean bad input rather than a bug (see the module docstring)."""
+    found: list[type[Exception]] = [ValueError, FileNotFoundError]
+    # imported (with torch) only by commands that read checkpoints: none raised if not imported
+    checkpoint = sys.modules.get("xgx.utils.checkpoint")
+    if checkpoint is not None:
+        found.append(checkpoint.CheckpointError)
+    return tuple(found)
+
+
+def one_line(exc: BaseException) -> str:
+    """The exception's message on one line (its lines joined by '; ')."""
+    lines = [line.strip() for line in str(exc).splitlines() if line.strip()]
+    return "; ".join(lines) or type(exc).__name__
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     os.environ.setdefault("MUJOCO_GL", "egl")
     args = list(sys.argv[1:] if argv is None else argv)
+    debug = DEBUG_FLAG in args or os.environ.get(DEBUG_ENV, "").strip().lower() in TRUE_WORDS
+    args = [a for a in args if a != DEBUG_FLAG]
     if not args or args[0] in ("-h", "--help", "help"):
         print(_usage())
         return 0
@@ -71,7 +100,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"xgx: unknown command {' '.join(args[:2])!r}\n\n{_usage()}", file=sys.stderr)
         return 2
     func, rest = found
-    return int(func(rest) or 0)
+    command = " ".join(args[: len(args) - len(rest)])
+    try:
+        return int(func(rest) or 0)
+    except Exception as exc:
+        if debug or not isinstance(exc, input_errors()):
+            raise
+        print(f"xgx {command}: {one_line(exc)}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":

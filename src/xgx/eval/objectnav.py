@@ -4,8 +4,12 @@ The loop is generic: an agent is any object with `reset()` and `act(obs) -> int`
 `xgx.agents.registry.make_agent(name, env, **options)` (privileged agents read the env). For each
 episode it also rolls out the shortest-path oracle on the navigation grid alone (no rendering)
 to get the oracle coverage behind SCov (paper Eq. 3). Outputs, under `--out-dir`:
-`episodes.jsonl` (one record per episode) and `summary.json` (means with 95% confidence intervals,
-the dataset with its sha256, the seed, the agent and its options). `--json` prints the summary.
+`config.yaml` (what is evaluated), `episodes.jsonl` (one record per episode, appended and flushed
+as each ends) and `summary.json` (written atomically: means with 95% confidence intervals, the
+dataset with its sha256, the evaluated checkpoint's sha256, the exploit rules, the seed, the
+agent and its options). The folder is `xgx.utils.runs`'s: an existing non-empty one is refused
+unless `--resume` (keep its episodes, run the others) or `--overwrite`, and a lock keeps a second
+evaluation out of it. `--json` prints the summary.
 """
 
 from __future__ import annotations
@@ -20,8 +24,9 @@ from pathlib import Path
 from typing import Any
 
 import tyro
+import yaml
 
-from xgx.agents.registry import Agent, factory, make_agent
+from xgx.agents.registry import Agent, agent_options, factory, make_agent
 from xgx.agents.shortest_path import oracle_poses
 from xgx.envs.objectnav import dataset as ds
 from xgx.envs.objectnav.env import ObjectNavEnv
@@ -29,6 +34,16 @@ from xgx.eval import failures
 from xgx.eval.trace import Tracer, episode_facts
 from xgx.task import metrics
 from xgx.utils.hashing import file_sha256
+from xgx.utils.runs import (
+    Interrupted,
+    ProgressLine,
+    RunDir,
+    append_line,
+    fixed_on_resume,
+    read_jsonl,
+    stop_on_signals,
+    write_atomic,
+)
 
 SUMMARY_KEYS = (
     "success",
@@ -49,7 +64,7 @@ class EvalConfig:
     agent: str = "shortest_path"
     """registered agent name (xgx.agents.registry.AGENTS)"""
     agent_option: list[str] = field(default_factory=list)
-    """agent factory options as KEY=VALUE (values parsed as JSON when possible)"""
+    """agent factory options as KEY=VALUE, typed by the factory (xgx.utils.options)"""
     split: str = "val"
     """dataset split (its default cached file is generated on first use)"""
     dataset: str | None = None
@@ -71,22 +86,13 @@ class EvalConfig:
     trace: bool = False
     """keep each episode's per-step trace in episodes.jsonl (poses, actions, phases, the
     explorer's action distribution), for `xgx objectnav replay`"""
+    resume: bool = False
+    """continue an interrupted evaluation in --out-dir (its recorded episodes are kept)"""
+    overwrite: bool = False
+    """empty an existing --out-dir first (without this or --resume it is refused)"""
 
 
 UNIT_INTERVAL = ("spl", "soft_spl", "coverage", "scov")
-
-
-def parse_options(items: list[str]) -> dict[str, Any]:
-    out: dict[str, Any] = {}
-    for item in items:
-        key, sep, value = item.partition("=")
-        if not sep:
-            raise ValueError(f"agent option {item!r} is not KEY=VALUE")
-        try:
-            out[key] = json.loads(value)
-        except json.JSONDecodeError:
-            out[key] = value
-    return out
 
 
 def oracle_coverage(env: ObjectNavEnv) -> float:
@@ -168,10 +174,17 @@ def summarize(records: list[dict[str, Any]]) -> dict[str, Any]:
 
 def main(argv: list[str]) -> int:
     cfg = tyro.cli(EvalConfig, args=argv)
+    # bad input fails here, before any episode runs (xgx.cli prints it as one line)
+    if cfg.episodes is not None and cfg.episodes <= 0:
+        raise ValueError(f"--episodes must be positive, got {cfg.episodes}")
+    options = agent_options(cfg.agent, cfg.agent_option)
     dataset_path = cfg.dataset or str(ds.default_split(cfg.split))
-    env = ObjectNavEnv(dataset_path=dataset_path, camera=cfg.camera, sliding=cfg.sliding)
+    episodes = ds.load(dataset_path)
+    ds.check_starts(episodes, dataset_path)  # every start of the file, not only the first N
+    env = ObjectNavEnv(
+        dataset_path=dataset_path, episodes=episodes, camera=cfg.camera, sliding=cfg.sliding
+    )
     env.reset(seed=cfg.seed)
-    options = parse_options(cfg.agent_option)
     if "seed" in inspect.signature(factory(cfg.agent)).parameters and "seed" not in options:
         options["seed"] = cfg.seed
     agent = make_agent(cfg.agent, env, **options)
@@ -179,56 +192,126 @@ def main(argv: list[str]) -> int:
     stamp = time.strftime("%Y%m%d-%H%M%S")
     split = cfg.split if cfg.dataset is None else Path(cfg.dataset).name.split(".")[0]
     out_dir = Path(cfg.out_dir or f"runs/eval/{cfg.agent}__{split}__{cfg.seed}__{stamp}")
-    out_dir.mkdir(parents=True, exist_ok=True)
+    with RunDir.open(out_dir, cfg.resume, cfg.overwrite) as run:
+        try:
+            summary = evaluate_into(run, cfg, argv, env, agent, options, dataset_path, n)
+        except Interrupted as exc:
+            print(f"xgx eval: {exc}", file=sys.stderr)
+            return exc.exit_code
+        finally:
+            env.close()
+    print_summary(cfg, summary)
+    return 0
+
+
+# settings an evaluation resumed with --resume may not change (compared by name with config.yaml)
+FIXED_ON_RESUME = (
+    "agent",
+    "agent_options",
+    "dataset_sha256",
+    "checkpoint_sha256",
+    "seed",
+    "camera",
+    "sliding",
+    "trace",
+)
+
+
+def run_facts(cfg: EvalConfig, options: dict[str, Any], dataset_path: str) -> dict[str, Any]:
+    """What identifies an evaluation: the agent, its options and checkpoint's hash, the dataset
+    and its hash, the exploit rules (None for an agent without them), seed, camera."""
+    params = inspect.signature(factory(cfg.agent)).parameters
+    rules = options.get("exploit_rules")
+    if rules is None and "exploit_rules" in params:
+        rules = params["exploit_rules"].default
+    checkpoint = options.get("checkpoint")
+    return {
+        "agent": cfg.agent,
+        "agent_options": options,
+        "checkpoint_sha256": file_sha256(checkpoint) if checkpoint else None,
+        "exploit_rules": rules,
+        "dataset": dataset_path,
+        "dataset_sha256": file_sha256(dataset_path),
+        "split": cfg.split if cfg.dataset is None else None,
+        "seed": cfg.seed,
+        "camera": cfg.camera,
+        "sliding": cfg.sliding,
+        "trace": cfg.trace,
+    }
+
+
+def evaluate_into(
+    run: RunDir,
+    cfg: EvalConfig,
+    argv: list[str],
+    env: ObjectNavEnv,
+    agent: Agent,
+    options: dict[str, Any],
+    dataset_path: str,
+    n: int,
+) -> dict[str, Any]:
+    """Run the first `n` episodes into the folder: `config.yaml` (what is evaluated),
+    `episodes.jsonl` (one record appended and flushed per episode) and `summary.json` (written
+    atomically at the end). With `--resume` the episodes already recorded are kept (a line cut
+    short by a kill is dropped) and the others run; a seeded agent then samples another stream
+    for them than an uninterrupted run would. SIGINT/SIGTERM stop after the current episode."""
+    facts = run_facts(cfg, options, dataset_path)
+    jsonl_path = run.path / "episodes.jsonl"
+    done: list[dict[str, Any]] = []
+    if run.resume is not None and (run.path / "config.yaml").exists():
+        saved = yaml.safe_load((run.path / "config.yaml").read_text()) or {}
+        fixed_on_resume(saved, facts, FIXED_ON_RESUME, str(run.path / "config.yaml"))
+        done = [r for r in read_jsonl(jsonl_path) if r.get("episode_index", n) < n]
+    run.write_config(facts)
+    write_atomic(jsonl_path, "".join(json.dumps(r) + "\n" for r in done))
+    todo = sorted(set(range(n)) - {int(r["episode_index"]) for r in done})
+    new_steps = 0
     t0 = time.perf_counter()
-    with open(out_dir / "episodes.jsonl", "w") as jsonl:
-        if cfg.progress:
-            from rich.console import Console
-            from rich.progress import Progress
+    with (
+        open(jsonl_path, "a") as jsonl,
+        stop_on_signals() as stop,
+        ProgressLine(f"eval {cfg.agent}", n, len(done), "episodes", cfg.progress) as bar,
+    ):
 
-            with Progress(console=Console(stderr=True), transient=True) as bar:
-                task = bar.add_task(f"eval {cfg.agent}", total=n)
+        def log(record: dict[str, Any]) -> None:
+            nonlocal new_steps
+            append_line(jsonl, json.dumps(record))
+            done.append(record)
+            new_steps += int(record["num_steps"])
+            bar.update(len(done))
+            if stop:
+                raise Interrupted(stop.signum, None, f"{len(done)} of {n} episodes in {jsonl_path}")
 
-                def log(record: dict[str, Any]) -> None:
-                    jsonl.write(json.dumps(record) + "\n")
-                    bar.advance(task)
-
-                records = evaluate(env, agent, list(range(n)), log, cfg.trace)
-        else:
-            records = evaluate(
-                env, agent, list(range(n)), lambda r: jsonl.write(json.dumps(r) + "\n"), cfg.trace
-            )
+        evaluate(env, agent, todo, log, cfg.trace)
     seconds = time.perf_counter() - t0
+    records = sorted(done, key=lambda r: int(r["episode_index"]))
     summary = summarize(records)
     summary["failures"] = failures.breakdown(records, env.max_steps)
+    summary.update(facts)
     summary.update(
         {
-            "agent": cfg.agent,
-            "agent_options": options,
-            "dataset": dataset_path,
-            "dataset_sha256": file_sha256(dataset_path),
-            "split": cfg.split if cfg.dataset is None else None,
-            "seed": cfg.seed,
-            "camera": cfg.camera,
-            "sliding": cfg.sliding,
-            "steps_per_s": sum(r["num_steps"] for r in records) / max(seconds, 1e-9),
+            "steps_per_s": new_steps / max(seconds, 1e-9),
             "seconds": seconds,
-            "out_dir": str(out_dir),
+            "resumed_episodes": n - len(todo),
+            "out_dir": str(run.path),
             "command": "xgx eval " + " ".join(argv),
         }
     )
-    (out_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
-    env.close()
+    run.write_json("summary.json", summary)
+    return summary
+
+
+def print_summary(cfg: EvalConfig, summary: dict[str, Any]) -> None:
     if cfg.json:
         sys.stdout.write(json.dumps(summary) + "\n")
-    else:
-        sys.stdout.write(
-            f"{cfg.agent} on {dataset_path} (sha256 {summary['dataset_sha256'][:12]}, seed {cfg.seed}, "
-            f"{len(records)} episodes)\n"
-        )
-        for key in SUMMARY_KEYS:
-            if key in summary:
-                lo, hi = summary[f"{key}_ci95"]
-                sys.stdout.write(f"  {key:<17} {summary[key]:8.4f}  95% CI [{lo:.4f}, {hi:.4f}]\n")
-        sys.stdout.write(f"  records: {out_dir}/episodes.jsonl, summary: {out_dir}/summary.json\n")
-    return 0
+        return
+    out_dir = summary["out_dir"]
+    sys.stdout.write(
+        f"{cfg.agent} on {summary['dataset']} (sha256 {summary['dataset_sha256'][:12]}, "
+        f"seed {cfg.seed}, {summary['episodes']} episodes)\n"
+    )
+    for key in SUMMARY_KEYS:
+        if key in summary:
+            lo, hi = summary[f"{key}_ci95"]
+            sys.stdout.write(f"  {key:<17} {summary[key]:8.4f}  95% CI [{lo:.4f}, {hi:.4f}]\n")
+    sys.stdout.write(f"  records: {out_dir}/episodes.jsonl, summary: {out_dir}/summary.json\n")

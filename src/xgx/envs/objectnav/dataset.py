@@ -227,6 +227,34 @@ def make_episodes(
     return episodes, goals
 
 
+def check_in_scene(episode: Episode, scene: Scene) -> None:
+    """Raise `DatasetError` unless `episode` can start in `scene`: its start is navigable (in
+    the house, not inside a wall or furniture) and its category is present. The environment runs
+    this at every reset; `check_starts` (`xgx dataset validate`, `xgx eval`) on every episode."""
+    x, y, _ = episode.start_position
+    where = f"episode {episode.episode_id}"
+    if not scene.grid.is_navigable(x, y):
+        raise DatasetError(
+            f"{where}: start position ({x:.3f}, {y:.3f}) is not navigable in "
+            f"{scene.house.scene_id} (inside an obstacle or outside the house)"
+        )
+    if not scene.house.objects_of(episode.object_category):
+        raise DatasetError(
+            f"{where}: no {episode.object_category} in {scene.house.scene_id} "
+            f"(it has {', '.join(categories_in(scene))})"
+        )
+
+
+def check_starts(episodes: list[Episode], source: str | os.PathLike[str] = "<episodes>") -> None:
+    """`check_in_scene` for every episode in its scene (builds each house: ~30 ms a house);
+    the `DatasetError` names `source` (the file) and the first bad episode by index and id."""
+    for k, e in enumerate(episodes):
+        try:
+            check_in_scene(e, load_scene(e.scene_seed))
+        except DatasetError as err:
+            raise DatasetError(f"{source}: episodes[{k}]: {err}") from None
+
+
 def _with_id(ep: Episode, episode_id: str) -> Episode:
     d = asdict(ep)
     d["episode_id"] = episode_id
@@ -473,9 +501,18 @@ class MakeConfig:
 
 def make_main(argv: list[str]) -> int:
     cfg = tyro.cli(MakeConfig, args=argv)
+    for flag, value in (("--houses", cfg.houses), ("--episodes-per-house", cfg.episodes_per_house)):
+        if value is not None and value <= 0:
+            raise ValueError(f"{flag} must be positive, got {value}")
+    if cfg.first_house is not None and cfg.first_house < 0:
+        raise ValueError(f"--first-house must be a non-negative house seed, got {cfg.first_house}")
+    if cfg.first_house is None and cfg.split not in SPLIT_SEEDS:
+        raise ValueError(
+            f"unknown split {cfg.split!r}; expected one of {sorted(SPLIT_SEEDS)} (or --first-house)"
+        )
     houses, per = DEFAULT_SIZES.get(cfg.split, (10, 10))
-    houses = cfg.houses or houses
-    per = cfg.episodes_per_house or per
+    houses = houses if cfg.houses is None else cfg.houses
+    per = per if cfg.episodes_per_house is None else cfg.episodes_per_house
     out = Path(cfg.out) if cfg.out else default_path(cfg.split, cfg.rules.last_mile)
     t0 = time.perf_counter()
     renderer = None
@@ -487,6 +524,11 @@ def make_main(argv: list[str]) -> int:
     episodes, goals = make_episodes(
         cfg.split, houses, per, cfg.rules, cfg.seed, cfg.first_house, renderer
     )
+    if not episodes:
+        raise ValueError(
+            f"no episode in {houses} houses satisfies the sampling rules {asdict(cfg.rules)}; "
+            f"nothing written to {out}"
+        )
     config = {
         "houses": houses,
         "episodes_per_house": per,
@@ -503,7 +545,8 @@ def make_main(argv: list[str]) -> int:
 
 @dataclass
 class ValidateConfig:
-    """Check an ObjectNav episode file; exit 1 with a message naming the malformed field."""
+    """Check an ObjectNav episode file (its fields, and every start in its house); exit 1 with a
+    message naming the malformed field or episode."""
 
     file: tyro.conf.Positional[str]
     """the json.gz file to check"""
@@ -513,6 +556,7 @@ def validate_main(argv: list[str]) -> int:
     cfg = tyro.cli(ValidateConfig, args=argv)
     try:
         episodes = load(cfg.file)
+        check_starts(episodes, cfg.file)
     except DatasetError as err:
         sys.stderr.write(f"invalid: {err}\n")
         return 1

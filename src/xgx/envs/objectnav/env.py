@@ -37,6 +37,23 @@ from xgx.task.spec import (
 GPS_LIMIT_M = 100.0  # houses are at most ~20 m across
 
 
+def action_id(action: Any) -> int:
+    """`action` as a Habitat action id: an integer (Python's, numpy's, or a 0-d integer array as
+    vector envs pass) in 0..5. A float, bool or string raises TypeError, an integer out of range
+    ValueError; both name the valid ids."""
+    valid = ", ".join(f"{i} {name}" for i, name in enumerate(ACTION_NAMES))
+    if isinstance(action, np.ndarray) and action.ndim == 0:
+        action = action[()]
+    if isinstance(action, bool | np.bool_) or not isinstance(action, int | np.integer):
+        raise TypeError(
+            f"action {action!r} of type {type(action).__name__} is not an integer action id; "
+            f"expected one of {valid}"
+        )
+    if not 0 <= int(action) < len(ACTION_NAMES):
+        raise ValueError(f"unknown action {int(action)!r}; expected one of {valid}")
+    return int(action)
+
+
 @dataclass(frozen=True)
 class StepRecord:
     """What the environment remembers of each pose (for coverage and trajectories)."""
@@ -189,17 +206,13 @@ class ObjectNavEnv(gym.Env):
                 f"episode {episode.episode_id}: unknown object category {episode.object_category!r}; expected one of {CATEGORIES}"
             )
         scene = load_scene(episode.scene_seed)
+        ds.check_in_scene(episode, scene)  # the check `xgx dataset validate` runs on every episode
         if self._renderer is None:
             self._renderer = HouseRenderer(self.camera)
         if self.scene is not scene:
             self._renderer.set_house(scene.house)
         self.scene, self.episode = scene, episode
         x, y, _ = episode.start_position
-        if not scene.grid.is_navigable(x, y):
-            raise ValueError(
-                f"episode {episode.episode_id}: start position ({x:.3f}, {y:.3f}) is not navigable in "
-                f"{scene.house.scene_id} (inside an obstacle or outside the house)"
-            )
         self.goal_field = scene.goal_field(episode.object_category)
         self.pose = Pose(x, y, wrap_angle(episode.start_yaw_rad), self.camera.tilt_rad)
         self.start_pose = self.pose
@@ -217,11 +230,7 @@ class ObjectNavEnv(gym.Env):
     def step(self, action: int) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
         if self.episode is None or self._done:
             raise RuntimeError("step() called before reset() or after the episode ended")
-        action = int(action)
-        if not 0 <= action < len(ACTION_NAMES):
-            raise ValueError(
-                f"unknown action {action!r}; expected 0..5 ({', '.join(ACTION_NAMES)})"
-            )
+        action = action_id(action)
         self.steps += 1
         collided = False
         if action != STOP:
