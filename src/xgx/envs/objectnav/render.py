@@ -20,7 +20,6 @@ camera's right axis (positive looks up).
 
 from __future__ import annotations
 
-import contextlib
 import math
 import os
 from dataclasses import dataclass
@@ -366,5 +365,9 @@ class HouseRenderer:
         _CURRENT = None
 
     def __del__(self) -> None:
-        with contextlib.suppress(Exception):  # interpreter shutdown: GL may already be gone
+        # not contextlib.suppress: at interpreter shutdown module globals (contextlib itself)
+        # may already be None, and GL may be gone
+        try:  # noqa: SIM105
             self.close()
+        except Exception:
+            pass
