@@ -229,7 +229,7 @@ def train_run(
     torch.set_num_threads(cfg.torch_threads)
     run = RunDir.open(run_dir, resume, overwrite, locked_by_caller=not lock)
     try:
-        return _train_run(cfg, run, progress, stop or StopFlag())
+        return _train_run(cfg, run, progress, stop if stop is not None else StopFlag())
     finally:
         run.close()
 

@@ -307,8 +307,8 @@ class RunDir:
                 raise CheckpointError(f"checkpoint {path} does not exist")
             return path
         latest = self.path / LATEST
-        if latest.exists() or intact_checkpoints(self.path):
-            return latest
+        if latest.exists() or any((self.path / "ckpt").glob("ckpt_*.pt")):
+            return latest  # (a missing latest.pt beside checkpoints: load_resume names them)
         return None
 
     def load_resume(self, required: set[str] | frozenset[str] = frozenset()) -> dict[str, Any]:
@@ -433,13 +433,15 @@ def checkpoint_state(
 def fixed_on_resume(
     saved: dict[str, Any], now: dict[str, Any], names: Sequence[str], source: str
 ) -> None:
-    """`ValueError` naming each setting in `names` whose value differs between the checkpoint's
+    """`CheckpointError` naming each setting in `names` whose value differs between the checkpoint's
     config and this run's (both nested or flat dicts, compared by leaf name: see `leaves`)."""
     old, new = leaves(saved), leaves(now)
     changed = [n for n in names if n in old and _plain(old[n]) != _plain(new.get(n))]
     if changed:
         diffs = ", ".join(f"{n} (checkpoint {old[n]!r}, now {new.get(n)!r})" for n in changed)
-        raise ValueError(f"cannot resume {source} with a changed {diffs}: restore it or start over")
+        raise CheckpointError(
+            f"cannot resume {source} with a changed {diffs}: restore it or start over"
+        )
 
 
 def leaves(d: dict[str, Any]) -> dict[str, Any]:
@@ -625,25 +627,34 @@ class Interrupted(Exception):
 
 @contextlib.contextmanager
 def stop_on_signals(flag: StopFlag | None = None) -> Iterator[StopFlag]:
-    """SIGINT and SIGTERM set the flag instead of killing the process; a second SIGINT raises
-    KeyboardInterrupt at once. Handlers are restored on exit. Off the main thread (signals
+    """SIGINT and SIGTERM set the flag instead of killing the process; a second one acts at
+    once (SIGINT: KeyboardInterrupt, SIGTERM: termination). Handlers are restored on exit. Off the main thread (signals
     cannot be caught there) the flag is only set by `set`."""
-    flag = flag or StopFlag()
+    flag = flag if flag is not None else StopFlag()
     if threading.current_thread() is not threading.main_thread():
         yield flag
         return
 
     def handler(signum: int, frame: object) -> None:
-        if flag.signum is not None and signum == signal.SIGINT:
+        if flag.signum is None:
+            flag.set(signum)
+            return
+        # asked twice: the loop did not get to its check; the default action, now
+        for sig, previous in old.items():
+            signal.signal(sig, previous)
+        if signum == signal.SIGINT:
             raise KeyboardInterrupt
-        flag.set(signum)
+        signal.signal(signum, signal.SIG_DFL)
+        os.kill(os.getpid(), signum)
 
-    old = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
+    old: dict[int, Any] = {}
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        old[sig] = signal.signal(sig, handler)
     try:
         yield flag
     finally:
-        for s, h in old.items():
-            signal.signal(s, h)
+        for signum, previous in old.items():
+            signal.signal(signum, previous)
 
 
 # ------------------------------------------------------------------------------ child processes
