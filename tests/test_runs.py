@@ -9,6 +9,7 @@ import subprocess
 import sys
 import textwrap
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import pytest
@@ -20,6 +21,8 @@ from xgx.utils.runs import (
     RunDir,
     RunDirError,
     StopFlag,
+    descendants,
+    pid_alive,
     read_jsonl,
     stop_on_signals,
     tag,
@@ -30,37 +33,10 @@ from xgx.utils.runs import (
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def children_of(pid: int) -> list[int]:
-    """Descendants of `pid` (from /proc), deepest last."""
-    found: list[int] = []
-    frontier = [pid]
-    while frontier:
-        parent = frontier.pop()
-        for stat in Path("/proc").glob("[0-9]*/stat"):
-            try:
-                fields = stat.read_text().rsplit(")", 1)[1].split()
-            except OSError:
-                continue
-            if int(fields[1]) == parent:
-                child = int(stat.parent.name)
-                found.append(child)
-                frontier.append(child)
-    return found
-
-
-def alive(pid: int) -> bool:
-    """Running (a zombie, killed but not yet reaped, counts as gone)."""
-    try:
-        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
-    except OSError:
-        return False
-    return state != "Z"
-
-
-def wait_until(condition: object, timeout_s: float) -> bool:
+def wait_until(condition: Callable[[], bool], timeout_s: float) -> bool:
     deadline = time.time() + timeout_s
     while time.time() < deadline:
-        if condition():  # type: ignore[operator]
+        if condition():
             return True
         time.sleep(0.05)
     return False
@@ -188,6 +164,20 @@ def test_signals_set_the_flag_and_handlers_are_restored() -> None:
     assert polled and polled.signum == signal.SIGTERM
 
 
+def test_descendants_are_found() -> None:
+    proc = python(
+        "import subprocess, sys, time; subprocess.Popen([sys.executable, '-c', 'import time; time.sleep(30)']); time.sleep(30)"
+    )
+    try:
+        assert wait_until(lambda: len(descendants(proc.pid)) == 1, 10.0)
+        assert proc.pid in descendants(os.getpid())
+    finally:
+        for pid in descendants(proc.pid):
+            os.kill(pid, signal.SIGKILL)
+        proc.kill()
+        proc.wait()
+
+
 def test_a_child_dies_with_its_parent_on_sigkill() -> None:
     parent = python(
         """
@@ -204,10 +194,10 @@ def test_a_child_dies_with_its_parent_on_sigkill() -> None:
     try:
         assert parent.stdout is not None
         child = int(parent.stdout.readline())
-        assert alive(child)
+        assert pid_alive(child)
         parent.send_signal(signal.SIGKILL)
         parent.wait()
-        assert wait_until(lambda: not alive(child), 5.0), f"child {child} outlived its parent"
+        assert wait_until(lambda: not pid_alive(child), 5.0), f"child {child} outlived its parent"
     finally:
         parent.kill()
         parent.wait()

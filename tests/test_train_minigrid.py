@@ -8,6 +8,7 @@ import signal
 import subprocess
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
 
@@ -189,6 +190,15 @@ def _xgx(args: list[str]) -> subprocess.Popen[str]:
     )
 
 
+def _within(timeout_s: float, condition: Callable[[], bool]) -> bool:
+    deadline = time.time() + timeout_s
+    while time.time() < deadline:
+        if condition():
+            return True
+        time.sleep(0.05)
+    return False
+
+
 def _wait_for(path_glob: tuple[Path, str], proc: subprocess.Popen[str], timeout_s: float) -> None:
     folder, pattern = path_glob
     deadline = time.time() + timeout_s
@@ -223,7 +233,7 @@ def test_kill9_of_minigrid_jobs_leaves_no_child_and_resume_continues_exactly(
     tmp_path: Path,
 ) -> None:
     """About 9 s: two worker processes start (torch imports), are killed with the parent."""
-    from test_runs import alive, children_of, wait_until
+    from xgx.utils.runs import descendants, pid_alive
 
     frames = 64 * 50
     args = ["--env", EMPTY5, "--algo", "ppo", "xgx", "--seeds", "0", "--frames", str(frames)]
@@ -232,11 +242,11 @@ def test_kill9_of_minigrid_jobs_leaves_no_child_and_resume_continues_exactly(
     runs = [tmp_path / f"{EMPTY5}__{algo}__0" for algo in ("ppo", "xgx")]
     for run in runs:
         _wait_for((run / "ckpt", "ckpt_*.pt"), proc, 120)
-    children = children_of(proc.pid)
+    children = descendants(proc.pid)
     assert len(children) >= 2
     proc.send_signal(signal.SIGKILL)
     proc.communicate()
-    assert wait_until(lambda: not any(alive(c) for c in children), 10.0), "orphans left"
+    assert _within(10.0, lambda: not any(pid_alive(c) for c in children)), "orphans left"
     saved = [torch.load(r / "latest.pt", weights_only=False) for r in runs]
     assert all(0 < s["frames"] < frames for s in saved)
     assert minigrid_main([*args, "--resume"]) == 0

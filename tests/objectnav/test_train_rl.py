@@ -189,3 +189,99 @@ def test_yaml_config_gives_defaults_and_flags_override(tmp_path: Path) -> None:
     assert replace(ppo, mode="xgx", run=replace(ppo.run, run_dir=xgx.run.run_dir)) == xgx
     assert scratch.start.il_checkpoint is None
     assert scratch.schedule.total_frames == xgx.schedule.total_frames
+
+
+def test_an_existing_run_is_refused_and_overwrite_starts_over(
+    small_dataset: str, tmp_path: Path
+) -> None:
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "curve.csv").write_text("update\n1\n")
+    args = tiny_args(small_dataset, run, num_envs=1, frames=16)
+    with pytest.raises(ValueError, match="--resume to continue it or --overwrite"):
+        main(args)
+    assert sorted(p.name for p in run.iterdir()) == ["curve.csv"]  # nothing written, no lock
+    assert main([*args, "--overwrite"]) == 0
+    state = torch.load(run / "latest.pt", weights_only=False)
+    assert state["frames"] == state["progress"]["frames"] == 16
+    assert {"python", "numpy", "torch"} <= set(state["rng"])
+    assert state["config"]["rollout"]["num_envs"] == 1 and (run / "config.yaml").exists()
+
+
+def test_resume_by_frames_with_another_env_count_and_its_refusals(
+    small_dataset: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    run = tmp_path / "run"
+    first = [*tiny_args(small_dataset, run, num_envs=1, frames=16), "--ckpt-every", "1"]
+    assert main(first) == 0  # 2 updates of 8 frames
+    assert sorted(p.name for p in (run / "ckpt").iterdir()) == ["ckpt_16.pt", "ckpt_8.pt"]
+    capsys.readouterr()
+    config = (run / "config.yaml").read_bytes()
+    # a setting that defines the policy cannot change: refused by name, nothing rewritten
+    assert main([*tiny_args(small_dataset, run, 2, 30), "--resume", "--preset", "paper"]) == 1
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "changed preset (checkpoint 'cpu', now 'paper')" in err
+    assert (run / "config.yaml").read_bytes() == config
+    # a zero-byte latest.pt: the error names the newest intact checkpoint to resume from
+    (run / "latest.pt").write_bytes(b"")
+    assert main([*tiny_args(small_dataset, run, 2, 30), "--resume"]) == 1
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and f"--resume {run / 'ckpt' / 'ckpt_16.pt'}" in err
+    # ... which it does; with 2 envs instead of 1 the 14 frames left are 7 steps: exactly 30
+    args = [*tiny_args(small_dataset, run, 2, 30), "--resume", str(run / "ckpt" / "ckpt_16.pt")]
+    assert main(args) == 0
+    state = torch.load(run / "latest.pt", weights_only=False)
+    assert [r["frames"] for r in state["curve"]] == [8, 16, 30]
+    assert [r["rollout_steps"] for r in state["curve"]] == [8, 8, 7]
+    assert state["frames"] == 30 and (run / "ckpt" / "ckpt_30.pt").exists()
+    summary = json.loads((run / "summary.json").read_text())
+    assert (summary["frames"], summary["total_frames"]) == (30, 30)
+
+
+@pytest.mark.timeout(300)
+@pytest.mark.parametrize("vector", ["sync", pytest.param("async", marks=pytest.mark.slow)])
+def test_sigterm_saves_a_checkpoint_and_kill9_leaves_no_env_process(
+    small_dataset: str, tmp_path: Path, vector: str
+) -> None:
+    """SIGTERM: a checkpoint and one line; SIGKILL (`--vector async`, environments in
+    subprocesses: about 16 s, marked slow): no environment process outlives the trainer, and
+    `--resume` continues the frames exactly (in-process envs: the SIGKILL test above)."""
+    from xgx.utils.runs import descendants, pid_alive
+
+    env = {**os.environ, "MUJOCO_GL": "egl", "OMP_NUM_THREADS": "1"}
+    for sig in (signal.SIGTERM, signal.SIGKILL) if vector == "async" else (signal.SIGTERM,):
+        run = tmp_path / sig.name
+        args = tiny_args(small_dataset, run, num_envs=2, frames=16 * 1000)
+        args[args.index("sync")] = vector
+        args[args.index("--record-digests")] = "--ckpt-every=1"
+        proc = subprocess.Popen(
+            xgx_command(["train", *args]), env=env, cwd=ROOT, stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE, text=True,
+        )  # fmt: skip
+        deadline = time.time() + 120
+        while time.time() < deadline and not (run / "ckpt" / "ckpt_32.pt").exists():
+            time.sleep(0.05)
+        workers = descendants(proc.pid)
+        assert len(workers) >= (2 if vector == "async" else 0)  # the environment processes
+        proc.send_signal(sig)
+        _, err = proc.communicate(timeout=120)
+        deadline = time.time() + 10
+        while time.time() < deadline and any(pid_alive(w) for w in workers):
+            time.sleep(0.05)
+        assert not any(pid_alive(w) for w in workers), "orphans left"
+        state = torch.load(run / "latest.pt", weights_only=False)
+        assert state["frames"] == state["curve"][-1]["frames"] == 16 * len(state["curve"])
+        if sig == signal.SIGTERM:
+            assert proc.returncode == 128 + signal.SIGTERM
+            line = err.strip().splitlines()[-1]
+            assert line.startswith("xgx train: stopped by SIGTERM at ") and "Traceback" not in err
+            assert f"ckpt_{state['frames']}.pt" in line
+        else:  # resumed: the frames continue exactly from the checkpoint
+            saved = state["curve"]
+            args = tiny_args(small_dataset, run, num_envs=2, frames=state["frames"] + 32)
+            assert main([*args, "--resume"]) == 0
+            final = torch.load(run / "latest.pt", weights_only=False)
+            assert [r["frames"] for r in final["curve"]] == list(
+                range(16, state["frames"] + 33, 16)
+            )
+            assert json.dumps(final["curve"][: len(saved)]) == json.dumps(saved)

@@ -104,9 +104,10 @@ EPISODE_KEYS = (
 def _make_env(cfg: TrainConfig, parent_pid: int) -> Callable[[], Any]:
     def make() -> Any:
         os.environ.setdefault("MUJOCO_GL", "egl")
-        if cfg.rollout.vector == "async":  # this runs in the env's own process
+        if cfg.rollout.vector == "async":
             os.environ["LP_NUM_THREADS"] = "1"
-            child_init(parent_pid)
+            if os.getpid() != parent_pid:  # an env process (gymnasium also builds one here)
+                child_init(parent_pid)
         from xgx.agents.guided import GuidedObjectNav
         from xgx.envs.objectnav import dataset as ds
         from xgx.envs.objectnav.env import ObjectNavEnv

@@ -152,7 +152,8 @@ def process_start_time(pid: int) -> str | None:
 
 
 def pid_alive(pid: int, start_time: str | None = None) -> bool:
-    """Whether process `pid` runs (and, if known, is the one that started at `start_time`)."""
+    """Whether process `pid` runs (and, if known, is the one that started at `start_time`); a
+    zombie (dead, not yet reaped by its parent) does not."""
     if pid <= 0:
         return False
     try:
@@ -161,11 +162,29 @@ def pid_alive(pid: int, start_time: str | None = None) -> bool:
         return False
     except PermissionError:
         pass  # alive, another user's
-    if start_time is not None:
-        now = process_start_time(pid)
-        if now is not None and now != start_time:
-            return False
-    return True
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except OSError:
+        return True  # no /proc: os.kill said it exists
+    return stat[0] != "Z" and (start_time is None or stat[19] == start_time)
+
+
+def descendants(pid: int) -> list[int]:
+    """The processes started by `pid`, and by those, ... (Linux /proc; empty elsewhere): what
+    must not outlive it."""
+    parents: dict[int, list[int]] = {}
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            ppid = int(stat.read_text().rsplit(")", 1)[1].split()[1])
+        except (OSError, ValueError, IndexError):
+            continue
+        parents.setdefault(ppid, []).append(int(stat.parent.name))
+    found, frontier = [], [pid]
+    while frontier:
+        for child in parents.get(frontier.pop(), []):
+            found.append(child)
+            frontier.append(child)
+    return found
 
 
 class RunLock:
@@ -668,6 +687,8 @@ def die_with_parent(parent_pid: int | None = None) -> None:
     prctl fails) a daemon thread polls os.getppid() every second. `parent_pid`: the parent as
     the parent saw itself; if it is already gone the child exits at once."""
     parent = os.getppid() if parent_pid is None else parent_pid
+    if parent == os.getpid():
+        raise ValueError("die_with_parent: called in the parent itself")
     armed = False
     if sys.platform.startswith("linux"):
         with contextlib.suppress(OSError, AttributeError):
