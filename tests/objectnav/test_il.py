@@ -79,6 +79,33 @@ def test_resume_continues_the_same_run(demos_dir: str, tmp_path: Path) -> None:
     )
 
 
+def test_run_folder_rules_overwrite_resume_refusals(demos_dir: str, tmp_path: Path) -> None:
+    from xgx.utils.checkpoint import CheckpointError
+    from xgx.utils.runs import RunDirError
+
+    run = tmp_path / "run"
+    first = train(tiny(demos_dir, run, epochs=4.0))
+    assert first["updates"] > 10 and (run / "config.yaml").exists()
+    state = torch.load(run / "latest.pt", weights_only=False)
+    assert {"python", "numpy", "torch"} <= set(state["rng"]) and state["frames"] > 0
+    with pytest.raises(RunDirError, match="--resume to continue it or --overwrite"):
+        train(tiny(demos_dir, run, epochs=4.0))
+    config = (run / "config.yaml").read_bytes()
+    with pytest.raises(CheckpointError, match=r"changed hidden_size \(checkpoint 128, now 64\)"):
+        train(tiny(demos_dir, run, epochs=8.0, hidden_size=64, resume="latest"))
+    with pytest.raises(CheckpointError, match="changed num_streams"):
+        train(tiny(demos_dir, run, epochs=8.0, num_streams=4, resume="latest"))
+    assert (run / "config.yaml").read_bytes() == config
+    (run / "latest.pt").write_bytes(b"")  # zero bytes: the error names the intact checkpoint
+    newest = max((run / "ckpt").glob("ckpt_*.pt"), key=lambda p: int(p.stem.split("_")[1]))
+    with pytest.raises(CheckpointError, match=f"--resume {newest}"):
+        train(tiny(demos_dir, run, epochs=4.0, resume="latest"))
+    resumed = train(tiny(demos_dir, run, epochs=4.0, resume=str(newest)))
+    assert resumed["updates"] == first["updates"]
+    again = train(tiny(demos_dir, run, epochs=1.0, overwrite=True))
+    assert again["updates"] < first["updates"]  # started over
+
+
 def straight_curve(run_dir: Path) -> list[dict[str, float]]:
     curve: list[dict[str, float]] = torch.load(run_dir / "latest.pt", weights_only=False)["curve"]
     return curve

@@ -114,3 +114,19 @@ def test_single_frame_depth_layouts_agree_with_the_batch() -> None:
         seg.predict(rgb[1], depth[1][:16])
     with pytest.raises(ValueError, match="does not match"):
         net(torch.zeros(1, 3, 32, 32), torch.zeros(2, 1, 32, 32))
+
+
+def test_an_existing_run_is_refused_and_the_checkpoint_holds_every_random_stream(
+    tmp_path: Path,
+) -> None:
+    from xgx.utils.runs import RunDirError
+
+    train(tiny_config(2), tiny_frames(), None, tmp_path)
+    with pytest.raises(RunDirError, match="--resume to continue it or --overwrite"):
+        train(tiny_config(2), tiny_frames(), None, tmp_path)
+    state = torch.load(tmp_path / "latest.pt", weights_only=False)
+    assert {"python", "numpy", "torch", "generator"} <= set(state["rng"])
+    assert (state["step"], state["kind"]) == (2, "xgx-segmenter")
+    cfg = tiny_config(2)
+    cfg.overwrite = True
+    assert train(cfg, tiny_frames(), None, tmp_path)["step"] == 2

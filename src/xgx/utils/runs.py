@@ -452,15 +452,33 @@ def checkpoint_state(
 def fixed_on_resume(
     saved: dict[str, Any], now: dict[str, Any], names: Sequence[str], source: str
 ) -> None:
-    """`CheckpointError` naming each setting in `names` whose value differs between the checkpoint's
-    config and this run's (both nested or flat dicts, compared by leaf name: see `leaves`)."""
-    old, new = leaves(saved), leaves(now)
-    changed = [n for n in names if n in old and _plain(old[n]) != _plain(new.get(n))]
+    """`CheckpointError` naming each setting in `names` whose value differs between the
+    checkpoint's config and this run's (nested or flat dicts: a name is looked up in any group,
+    so old flat configs compare with grouped ones; a setting the checkpoint lacks passes)."""
+    changed = []
+    for name in names:
+        old, new = _find(saved, name), _find(now, name)
+        if old is not _MISSING and _plain(old) != _plain(None if new is _MISSING else new):
+            changed.append(f"{name} (checkpoint {old!r}, now {new!r})")
     if changed:
-        diffs = ", ".join(f"{n} (checkpoint {old[n]!r}, now {new.get(n)!r})" for n in changed)
         raise CheckpointError(
-            f"cannot resume {source} with a changed {diffs}: restore it or start over"
+            f"cannot resume {source} with a changed {', '.join(changed)}: restore it or start over"
         )
+
+
+_MISSING = object()
+
+
+def _find(d: dict[str, Any], name: str) -> Any:
+    """The value of setting `name` in a (nested) config dict, or _MISSING."""
+    if name in d:
+        return d[name]
+    for value in d.values():
+        if isinstance(value, dict):
+            found = _find(value, name)
+            if found is not _MISSING:
+                return found
+    return _MISSING
 
 
 def leaves(d: dict[str, Any]) -> dict[str, Any]:

@@ -1,0 +1,63 @@
+"""`xgx eval`'s output folder: refused when it holds results, locked while an evaluation runs,
+resumed episode by episode, and a summary that names what was evaluated (hashes, rules)."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict
+from pathlib import Path
+
+import pytest
+import torch
+
+from xgx.eval.objectnav import main
+from xgx.policy.objectnav_net import PolicyConfig, build_objectnav_policy
+from xgx.utils.hashing import file_sha256
+from xgx.utils.runs import RunDir, RunDirError
+
+
+@pytest.fixture(scope="module")
+def tiny_checkpoint(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    pcfg = PolicyConfig(image_hw=(32, 32), hidden_size=16)
+    torch.manual_seed(0)
+    path = tmp_path_factory.mktemp("policy") / "policy.pt"
+    torch.save(
+        {"model": build_objectnav_policy(pcfg).state_dict(), "policy_config": asdict(pcfg)}, path
+    )
+    return path
+
+
+def test_eval_folder_refused_locked_resumed_and_summary_names_its_inputs(
+    small_dataset: str, tiny_checkpoint: Path, tmp_path: Path
+) -> None:
+    out = tmp_path / "eval"
+    args = ["--agent", "policy", "--agent-option", f"checkpoint={tiny_checkpoint}"]
+    args += ["--dataset", small_dataset, "--episodes", "3", "--camera", "32x32"]
+    args += ["--no-progress", "--json", "--out-dir", str(out)]
+    assert main(args) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["checkpoint_sha256"] == file_sha256(tiny_checkpoint)
+    assert summary["dataset_sha256"] == file_sha256(small_dataset)
+    assert summary["exploit_rules"] == "default" and summary["episodes"] == 3
+    records = (out / "episodes.jsonl").read_text().splitlines()
+    assert len(records) == 3
+    # the folder holds results: refused, and nothing is touched
+    with pytest.raises(RunDirError, match="--resume to continue it or --overwrite"):
+        main(args)
+    # another evaluation into it while one runs: refused by the lock
+    with RunDir.open(out, resume=True), pytest.raises(RunDirError, match="in use by process"):
+        main([*args, "--resume"])
+    # killed during the third episode's record: --resume keeps the two whole ones, runs one
+    (out / "episodes.jsonl").write_text("\n".join(records[:2]) + "\n" + records[2][:40])
+    (out / "summary.json").unlink()
+    assert main([*args, "--resume"]) == 0
+    resumed = (out / "episodes.jsonl").read_text().splitlines()
+    assert resumed[:2] == records[:2] and len(resumed) == 3
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["episodes"] == 3 and summary["resumed_episodes"] == 2
+    # resuming with another agent option is refused by name
+    other = [*args[:4], "deterministic=true", *args[4:], "--resume"]  # one more KEY=VALUE
+    with pytest.raises(RuntimeError, match="changed agent_options"):
+        main(other)
+    assert main([*args, "--overwrite", "--episodes", "1"]) == 0
+    assert len((out / "episodes.jsonl").read_text().splitlines()) == 1
