@@ -16,19 +16,9 @@ import pytest
 import torch
 
 from xgx.utils.checkpoint import CheckpointError, write_checkpoint
-from xgx.utils.runs import (
-    LOCK_NAME,
-    RunDir,
-    RunDirError,
-    StopFlag,
-    descendants,
-    pid_alive,
-    read_jsonl,
-    stop_on_signals,
-    tag,
-    write_csv,
-    write_json,
-)
+from xgx.utils.procs import StopFlag, descendants, pid_alive, stop_on_signals
+from xgx.utils.runlog import tag
+from xgx.utils.runs import LOCK_NAME, RunDir, RunDirError, read_jsonl, write_csv, write_json
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -183,7 +173,7 @@ def test_a_child_dies_with_its_parent_on_sigkill() -> None:
         """
         import os, subprocess, sys, time
         child = subprocess.Popen([sys.executable, "-c",
-            "import os, time; from xgx.utils.runs import die_with_parent; "
+            "import os, time; from xgx.utils.procs import die_with_parent; "
             f"die_with_parent({os.getpid()}); print('armed', flush=True); time.sleep(60)"],
             stdout=subprocess.PIPE, text=True)
         assert child.stdout.readline().strip() == "armed"
@@ -204,7 +194,7 @@ def test_a_child_dies_with_its_parent_on_sigkill() -> None:
 
 
 def test_checkpoint_state_holds_the_random_streams() -> None:
-    from xgx.utils.runs import checkpoint_state, rng_state, set_rng_state
+    from xgx.utils.checkpoint import checkpoint_state, rng_state, set_rng_state
 
     model = torch.nn.Linear(2, 2)
     opt = torch.optim.Adam(model.parameters())

@@ -9,8 +9,8 @@ from pathlib import Path
 import pytest
 
 from xgx.train.rl_config import TrainConfig, load_config
+from xgx.utils.checkpoint import leaves
 from xgx.utils.config import from_dict
-from xgx.utils.runs import leaves
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -229,11 +229,13 @@ def test_sigterm_saves_a_checkpoint_and_stops_in_one_line(tmp_path: Path) -> Non
     assert state["frames"] == state["curve"][-1]["frames"] == 64 * len(state["curve"])
 
 
+@pytest.mark.slow
 def test_kill9_of_minigrid_jobs_leaves_no_child_and_resume_continues_exactly(
     tmp_path: Path,
 ) -> None:
-    """About 9 s: two worker processes start (torch imports), are killed with the parent."""
-    from xgx.utils.runs import descendants, pid_alive
+    """About 9-13 s (marked slow): two worker processes start (torch imports) and are killed
+    with the parent."""
+    from xgx.utils.procs import descendants, pid_alive
 
     frames = 64 * 50
     args = ["--env", EMPTY5, "--algo", "ppo", "xgx", "--seeds", "0", "--frames", str(frames)]

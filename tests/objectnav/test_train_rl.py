@@ -246,7 +246,7 @@ def test_sigterm_saves_a_checkpoint_and_kill9_leaves_no_env_process(
     """SIGTERM: a checkpoint and one line; SIGKILL (`--vector async`, environments in
     subprocesses: about 16 s, marked slow): no environment process outlives the trainer, and
     `--resume` continues the frames exactly (in-process envs: the SIGKILL test above)."""
-    from xgx.utils.runs import descendants, pid_alive
+    from xgx.utils.procs import descendants, pid_alive
 
     env = {**os.environ, "MUJOCO_GL": "egl", "OMP_NUM_THREADS": "1"}
     for sig in (signal.SIGTERM, signal.SIGKILL) if vector == "async" else (signal.SIGTERM,):

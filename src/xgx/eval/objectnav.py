@@ -33,17 +33,11 @@ from xgx.envs.objectnav.env import ObjectNavEnv
 from xgx.eval import failures
 from xgx.eval.trace import Tracer, episode_facts
 from xgx.task import metrics
+from xgx.utils.checkpoint import fixed_on_resume
 from xgx.utils.hashing import file_sha256
-from xgx.utils.runs import (
-    Interrupted,
-    ProgressLine,
-    RunDir,
-    append_line,
-    fixed_on_resume,
-    read_jsonl,
-    stop_on_signals,
-    write_atomic,
-)
+from xgx.utils.procs import Interrupted, stop_on_signals
+from xgx.utils.runlog import ProgressLine
+from xgx.utils.runs import RunDir, append_line, read_jsonl, write_atomic
 
 SUMMARY_KEYS = (
     "success",

@@ -39,17 +39,10 @@ import numpy as np
 import tyro
 
 from xgx.envs.objectnav import dataset as ds
-from xgx.utils.config import require_positive
+from xgx.utils.config import RESUME_LATEST, require_positive
 from xgx.utils.hashing import file_sha256
-from xgx.utils.runs import (
-    RESUME_LATEST,
-    Interrupted,
-    RunDir,
-    StopFlag,
-    child_init,
-    stop_on_signals,
-    write_json,
-)
+from xgx.utils.procs import Interrupted, StopFlag, child_init, stop_on_signals
+from xgx.utils.runs import RunDir, write_json
 
 META_VERSION = 1
 

@@ -48,18 +48,10 @@ from xgx.train.il_config import (
     policy_config,
     validate,
 )
-from xgx.utils.checkpoint import CheckpointError
-from xgx.utils.runs import (
-    Interrupted,
-    ProgressLine,
-    RunDir,
-    StopFlag,
-    checkpoint_state,
-    fixed_on_resume,
-    log_row,
-    set_rng_state,
-    stop_on_signals,
-)
+from xgx.utils.checkpoint import CheckpointError, checkpoint_state, fixed_on_resume, set_rng_state
+from xgx.utils.procs import Interrupted, StopFlag, stop_on_signals
+from xgx.utils.runlog import ProgressLine, log_row
+from xgx.utils.runs import RunDir
 
 # ------------------------------------------------------------------------------ batches
 

@@ -39,17 +39,17 @@ from xgx.envs.minigrid import make_vector_env
 from xgx.exploit.grid_bfs import plan_actions
 from xgx.policy.actor_critic import RecurrentActorCritic
 from xgx.policy.grid_encoder import GridEncoder
-from xgx.utils.checkpoint import CheckpointError, read_checkpoint
-from xgx.utils.config import check_literals, require_positive
-from xgx.utils.runs import (
-    Interrupted,
-    RunDir,
-    StopFlag,
+from xgx.utils.checkpoint import (
+    CheckpointError,
     checkpoint_state,
     fixed_on_resume,
-    log_row,
+    read_checkpoint,
     set_rng_state,
 )
+from xgx.utils.config import check_literals, require_positive
+from xgx.utils.procs import Interrupted, StopFlag
+from xgx.utils.runlog import log_row
+from xgx.utils.runs import RunDir
 
 CHECKPOINT_KIND = "xgx-minigrid"
 Algo = Literal["ppo", "xgx"]

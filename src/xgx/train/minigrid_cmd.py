@@ -28,7 +28,8 @@ from xgx.envs.minigrid import resolve_env_id
 from xgx.train.minigrid import Algo, RunConfig, run_name, train_run, validate
 from xgx.utils.checkpoint import CheckpointError
 from xgx.utils.config import RESUME_LATEST, ResumeArg, require_positive
-from xgx.utils.runs import Interrupted, RunDir, StopFlag, child_init, stop_on_signals, write_json
+from xgx.utils.procs import Interrupted, StopFlag, child_init, stop_on_signals
+from xgx.utils.runs import RunDir, write_json
 
 
 @dataclass

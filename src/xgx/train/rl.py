@@ -7,7 +7,8 @@ chooses the ratio's denominator), and the GRU runs on every step with the execut
 previous action. `--mode ppo` is the baseline: the policy acts everywhere. Both start from the
 same imitation checkpoint (`--il-checkpoint`) and follow PIRLNav's schedule: the actor is frozen
 (learning rate 0) for `critic_warmup_updates` while the critic learns, then its learning rate
-ramps linearly to `actor_lr` over `actor_ramp_updates`. The config is `xgx.train.rl_config`.
+ramps linearly to `actor_lr` over `actor_ramp_updates`. The config is `xgx.train.rl_config`;
+where a run starts (a new policy, or a checkpoint checked before resuming) `xgx.train.rl_start`.
 
 Multi-process: launch with `torchrun --nproc_per_node K -m xgx.cli train ...`; every process
 steps its own `num_envs` environments, gradients are averaged across processes after every
@@ -45,9 +46,9 @@ import signal
 import sys
 import time
 from collections.abc import Callable
-from dataclasses import asdict, dataclass
+from dataclasses import asdict
 from pathlib import Path
-from typing import Any, TypeVar
+from typing import Any
 
 import numpy as np
 import torch
@@ -58,33 +59,23 @@ from xgx.algo.distributed import Distributed
 from xgx.algo.ppo import ppo_update
 from xgx.algo.storage import RolloutStorage
 from xgx.policy.actor_critic import RecurrentActorCritic
-from xgx.policy.objectnav_net import PRESETS, PolicyConfig, build_objectnav_policy
+from xgx.policy.objectnav_net import PolicyConfig
 from xgx.train.rl_config import (
     CHECKPOINT_KIND,
     ScheduleConfig,
     TrainConfig,
-    check_resumable,
     load_config,
     objectnav_ppo,
     validate,
 )
-from xgx.utils.checkpoint import CheckpointError
-from xgx.utils.runs import (
-    Interrupted,
-    ProgressLine,
-    RunDir,
-    RunDirError,
-    StopFlag,
-    checkpoint_state,
-    child_init,
-    log_row,
-    set_rng_state,
-    stop_on_signals,
-)
+from xgx.train.rl_start import Progress, on_every_rank, open_run
+from xgx.utils.checkpoint import CheckpointError, checkpoint_state, set_rng_state
+from xgx.utils.procs import Interrupted, StopFlag, child_init, stop_on_signals
+from xgx.utils.runlog import ProgressLine, log_row
+from xgx.utils.runs import RunDir
 
 __all__ = ["TrainConfig", "load_config", "main", "objectnav_ppo", "train"]
 
-REQUIRED_KEYS = frozenset({"kind", "model", "optimizer", "progress", "train_config"})
 POLICY_KEYS = ("rgb", "depth", "objectgoal", "gps", "compass")
 EPISODE_KEYS = (
     "ep_success",
@@ -154,16 +145,6 @@ def policy_obs(obs: dict[str, np.ndarray]) -> dict[str, torch.Tensor]:
 # ------------------------------------------------------------------------------ the policy
 
 
-def load_start(cfg: TrainConfig) -> tuple[RecurrentActorCritic, PolicyConfig]:
-    """The policy a new run starts from: the IL checkpoint's, or a fresh preset one."""
-    from xgx.agents.policy_agent import load_policy
-
-    if cfg.start.il_checkpoint is None:
-        pcfg = PRESETS[cfg.start.preset]()
-        return build_objectnav_policy(pcfg), pcfg
-    return load_policy(cfg.start.il_checkpoint)
-
-
 def make_optimizer(policy: RecurrentActorCritic, cfg: TrainConfig) -> torch.optim.Adam:
     """Two groups: the actor (everything but the critic head) and the critic head."""
     critic = list(policy.critic.parameters())
@@ -193,59 +174,6 @@ def param_digest(policy: torch.nn.Module) -> str:
     for p in policy.parameters():
         h.update(p.detach().cpu().numpy().tobytes())
     return h.hexdigest()[:16]
-
-
-# ------------------------------------------------------------------------------ resuming
-
-
-@dataclass
-class Progress:
-    update: int = 0
-    frames: int = 0
-    seconds: float = 0.0
-
-
-T = TypeVar("T")
-
-
-def on_every_rank(group: Distributed, fn: Callable[[], T]) -> T:
-    """`fn()` on every process; if it fails on any, it fails on all (each with its own message,
-    or one naming the other process), so that no process waits for the others at a collective."""
-    error: BaseException | None = None
-    try:
-        out = fn()
-    except (ValueError, RuntimeError) as exc:
-        error = exc
-    failed = group.sum_floats([float(error is not None)])[0]
-    if error is not None:
-        raise error
-    if failed:
-        raise RunDirError("another process of the group could not start the run (see its message)")
-    return out
-
-
-def open_run(
-    cfg: TrainConfig, group: Distributed
-) -> tuple[RunDir, RecurrentActorCritic, PolicyConfig, dict[str, Any] | None]:
-    """Claim the run folder (process 0), read and check the checkpoint to resume from, and build
-    the policy; nothing in the folder is rewritten yet."""
-    run = RunDir.open(cfg.run.run_dir, cfg.run.resume, cfg.run.overwrite, owner=group.is_main)
-    try:
-        path = run.resume_checkpoint()
-        if path is None:
-            if cfg.run.resume and group.is_main:
-                print(f"xgx train: no checkpoint in {run.path} yet: starting", file=sys.stderr)
-            policy, pcfg = load_start(cfg)
-            return run, policy, pcfg, None
-        state = run.load_resume(REQUIRED_KEYS)
-        check_resumable(state, cfg, path)
-        from xgx.agents.policy_agent import policy_config_from_dict
-
-        pcfg = policy_config_from_dict(state["policy_config"])
-        return run, build_objectnav_policy(pcfg), pcfg, state
-    except BaseException:
-        run.close()
-        raise
 
 
 # ------------------------------------------------------------------------------ the loop

@@ -20,16 +20,13 @@ an unknown key in the file or a value outside a `Literal`'s choices is refused b
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field
-from pathlib import Path
-from typing import Any, Literal
+from dataclasses import dataclass, field
+from typing import Literal
 
 import tyro
 
 from xgx.algo.ppo import PPOConfig
 from xgx.exploit.module import ExploitRules
-from xgx.policy.objectnav_net import PRESETS
-from xgx.utils.checkpoint import CheckpointError
 from xgx.utils.config import (
     ResumeArg,
     check_literals,
@@ -38,7 +35,6 @@ from xgx.utils.config import (
     require_positive,
     split_config_flag,
 )
-from xgx.utils.runs import fixed_on_resume
 
 CHECKPOINT_KIND = "xgx-rl"
 
@@ -186,21 +182,3 @@ def load_config(argv: list[str]) -> TrainConfig:
     path, args = split_config_flag(argv)
     default = load_yaml(TrainConfig, path) if path is not None else TrainConfig()
     return validate(tyro.cli(TrainConfig, default=default, args=args))
-
-
-def check_resumable(state: dict[str, Any], cfg: TrainConfig, path: Path) -> None:
-    """`CheckpointError` naming what makes `state` (read from `path`) unfit for this run."""
-    if state["kind"] != CHECKPOINT_KIND:
-        raise CheckpointError(f"{path} is a {state['kind']!r} checkpoint, not {CHECKPOINT_KIND!r}")
-    saved = state["train_config"]
-    mode = saved.get("mode")
-    if mode != cfg.mode:
-        raise CheckpointError(f"{path} was trained with --mode {mode}, not {cfg.mode}")
-    fixed_on_resume(saved, asdict(cfg), FIXED_ON_RESUME, str(path))
-    if cfg.start.il_checkpoint is None and "policy_config" in state:
-        fixed_on_resume(
-            state["policy_config"],
-            asdict(PRESETS[cfg.start.preset]()),
-            list(state["policy_config"]),
-            f"{path} (the policy of --preset {cfg.start.preset})",
-        )

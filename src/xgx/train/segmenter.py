@@ -40,17 +40,11 @@ from xgx.perception.labels import NUM_CLASSES, to_class
 from xgx.perception.model import ModelConfig, RedNetLite, num_parameters
 from xgx.perception.scores import evaluate_frames
 from xgx.perception.segmenter import LearnedSegmenter, load_checkpoint
-from xgx.utils.checkpoint import CheckpointError
+from xgx.utils.checkpoint import CheckpointError, checkpoint_state, set_rng_state
 from xgx.utils.config import RESUME_LATEST, ResumeArg, from_dict, require_positive
-from xgx.utils.runs import (
-    Interrupted,
-    RunDir,
-    StopFlag,
-    checkpoint_state,
-    log_row,
-    set_rng_state,
-    stop_on_signals,
-)
+from xgx.utils.procs import Interrupted, StopFlag, stop_on_signals
+from xgx.utils.runlog import log_row
+from xgx.utils.runs import RunDir
 
 CHECKPOINT_VERSION = 1
 
