@@ -285,3 +285,25 @@ def test_sigterm_saves_a_checkpoint_and_kill9_leaves_no_env_process(
                 range(16, state["frames"] + 33, 16)
             )
             assert json.dumps(final["curve"][: len(saved)]) == json.dumps(saved)
+
+
+SHIPPED = ROOT / "results" / "objectnav" / "xgx_cpu.pt"
+
+
+@pytest.mark.skipif(not SHIPPED.exists(), reason="the shipped checkpoint is not in this checkout")
+def test_older_checkpoints_still_start_and_resume_runs(small_dataset: str, tmp_path: Path) -> None:
+    """The shipped agent (written before the configs were grouped) starts a run as an IL
+    checkpoint, and a checkpoint with the old flat train_config and no RNG state resumes."""
+    run = tmp_path / "run"
+    args = [*tiny_args(small_dataset, run, num_envs=1, frames=8), "--il-checkpoint", str(SHIPPED)]
+    assert main(args) == 0
+    state = torch.load(run / "latest.pt", weights_only=False)
+    old = torch.load(SHIPPED, weights_only=False)["train_config"]
+    assert "num_envs" in old and "rollout" not in old  # flat
+    old.update(il_checkpoint=str(SHIPPED), camera="32x32", exploit_rules="default", seed=0)
+    state["train_config"] = old
+    for key in ("config", "rng", "frames", "step"):
+        del state[key]
+    torch.save(state, run / "latest.pt")
+    assert main([*args, "--total-frames", "16", "--resume"]) == 0  # the last flag wins
+    assert torch.load(run / "latest.pt", weights_only=False)["frames"] == 16
