@@ -89,7 +89,8 @@ class ScheduleConfig:
     """The budget and PIRLNav's actor schedule (in updates)."""
 
     total_frames: int = 100_000
-    """environment steps over all processes; the run stops exactly there (see `xgx.train.rl`)"""
+    """environment steps over all processes; the last rollout is cut to end there (exactly, when
+    num_envs x processes divides the frames left: `xgx.train.rl`)"""
     actor_lr: float = 2.5e-5
     """the actor's learning rate after the ramp"""
     critic_warmup_updates: int = 10
