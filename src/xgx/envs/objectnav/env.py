@@ -72,7 +72,12 @@ class ObjectNavEnv(gym.Env):
     a view point of the goal category: a navigable cell within 1.0 m of an instance. Episodes
     come from a Habitat-style dataset (`xgx.envs.objectnav.dataset`): `dataset_path`, an explicit
     `episodes` list, or the cached default of `split` (`last_mile=True`: starts within 2.5 m of
-    the goal with the goal in view, for the exploitation module).
+    the goal with the goal in view, for the exploitation module). Episodes come in the file's
+    order (`episode_order="sequential"`, evaluation) or drawn uniformly at random (training);
+    `scene_repeat_episodes=K` then draws K consecutive episodes from one house (Habitat's
+    `group_by_scene` with `max_scene_repeat_episodes`): the first uniformly from the dataset, the
+    next K - 1 uniformly from that house's episodes, so every episode stays equally likely while
+    the house (its scene, the renderer's compile and upload) is set up once for K of them.
 
     ## Action Space
     `Discrete(6)`: 0 stop, 1 move_forward (0.25 m), 2 turn_left (30 deg), 3 turn_right (30 deg),
@@ -116,6 +121,7 @@ class ObjectNavEnv(gym.Env):
         compute_coverage: bool = True,
         render_mode: str | None = None,
         last_mile: bool = False,
+        scene_repeat_episodes: int = 1,
     ) -> None:
         if episodes is None:
             path = (
@@ -133,7 +139,19 @@ class ObjectNavEnv(gym.Env):
             raise ValueError(
                 f"episode_order must be 'sequential' or 'random', got {episode_order!r}"
             )
+        if scene_repeat_episodes < 1 or (scene_repeat_episodes > 1 and episode_order != "random"):
+            raise ValueError(
+                f"scene_repeat_episodes must be >= 1 and applies to episode_order='random' only, "
+                f"got {scene_repeat_episodes} with {episode_order!r}"
+            )
         self.episodes = list(episodes)
+        self.scene_repeat_episodes = scene_repeat_episodes
+        self._by_scene: dict[int, list[ds.Episode]] = {}
+        for ep in self.episodes:
+            self._by_scene.setdefault(ep.scene_seed, []).append(ep)
+        self._scene_left = 0
+        """episodes still to draw from the current house, `_group` (`scene_repeat_episodes`)"""
+        self._group: list[ds.Episode] = []
         self.camera = camera_preset(camera) if isinstance(camera, str) else camera
         self.task = TaskSpec(
             motion=Motion(sliding=sliding),
@@ -200,6 +218,7 @@ class ObjectNavEnv(gym.Env):
         super().reset(seed=seed)
         if seed is not None:
             self._cursor = 0
+            self._scene_left = 0
         episode = self._next_episode(options or {})
         if episode.object_category not in CATEGORY_ID:
             raise ValueError(
@@ -275,7 +294,13 @@ class ObjectNavEnv(gym.Env):
         if "episode_index" in options:
             return self.episodes[int(options["episode_index"])]
         if self.episode_order == "random":
-            return self.episodes[int(self.np_random.integers(len(self.episodes)))]
+            if self._scene_left > 0:
+                self._scene_left -= 1
+                return self._group[int(self.np_random.integers(len(self._group)))]
+            ep = self.episodes[int(self.np_random.integers(len(self.episodes)))]
+            self._scene_left = self.scene_repeat_episodes - 1
+            self._group = self._by_scene[ep.scene_seed]
+            return ep
         ep = self.episodes[self._cursor % len(self.episodes)]
         self._cursor += 1
         return ep

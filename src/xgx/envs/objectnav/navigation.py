@@ -139,6 +139,10 @@ class NavGrid:
         )
         return np.asarray(dist, np.float64).reshape(ny, nx)
 
+    def drop_graphs(self) -> None:
+        """Free the any-angle graphs (~6 MB for a house; rebuilt when a field needs one)."""
+        self._graphs.clear()
+
     def _any_angle_graph(self, max_offset: int) -> scipy.sparse.csr_matrix:
         key = (max_offset, id(self.navigable))
         if key not in self._graphs:
