@@ -242,8 +242,8 @@ def test_kill9_of_minigrid_jobs_leaves_no_child_and_resume_continues_exactly(
     args += ["--out-dir", str(tmp_path), *MINIGRID_RUN]
     proc = _xgx(["minigrid", *args, "--jobs", "2"])
     runs = [tmp_path / f"{EMPTY5}__{algo}__0" for algo in ("ppo", "xgx")]
-    for run in runs:
-        _wait_for((run / "ckpt", "ckpt_*.pt"), proc, 120)
+    for run in runs:  # latest.pt is written after ckpt/ckpt_*.pt
+        _wait_for((run, "latest.pt"), proc, 120)
     children = descendants(proc.pid)
     assert len(children) >= 2
     proc.send_signal(signal.SIGKILL)
