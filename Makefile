@@ -33,7 +33,7 @@ venv: $(STAMP)
 DEMO_CKPT := results/objectnav/xgx_cpu.pt
 demo: $(STAMP)
 	$(BIN)/xgx eval --agent policy --agent-option checkpoint=$(DEMO_CKPT) exploit=true \
-	  --split val --episodes 5 --camera 128 --trace --out-dir runs/demo/objectnav
+	  --split val --episodes 5 --camera 128 --trace --overwrite --out-dir runs/demo/objectnav
 	$(BIN)/xgx objectnav replay --records runs/demo/objectnav/episodes.jsonl --episode 0 --video \
 	  --out runs/demo/objectnav/episode_0
 

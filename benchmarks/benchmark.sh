@@ -22,7 +22,7 @@ seg05() {  # row checkpoint
   [ -s "$T05/eval_$1.json" ] && return 0
   .venv/bin/xgx eval --agent policy --agent-option checkpoint="$2" exploit=true exploit_rules=paper \
     segmenter=results/objectnav/segmenter_rednet_lite_128.pt --dataset data/objectnav/val_g6_100x4.json.gz \
-    --episodes 400 --camera 128 --no-progress --out-dir "runs/eval/bench_$1_threshold0.5" --json --trace \
+    --episodes 400 --camera 128 --no-progress --overwrite --out-dir "runs/eval/bench_$1_threshold0.5" --json --trace \
     > "$T05/eval_$1.json.tmp"
   mv "$T05/eval_$1.json.tmp" "$T05/eval_$1.json"
 }

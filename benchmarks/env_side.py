@@ -46,6 +46,7 @@ def main() -> None:
     p.add_argument("--resets", type=int, default=300, help="timed resets")
     p.add_argument("--steps", type=int, default=2000, help="timed guided steps (0: none)")
     p.add_argument("--scene-repeat", type=int, default=None, help="scene_repeat_episodes")
+    p.add_argument("--exploit-camera", default=None, help="GuidedObjectNav exploit_camera")
     p.add_argument("--seed", type=int, default=0)
     args = p.parse_args()
 
@@ -76,7 +77,8 @@ def main() -> None:
     out: dict[str, Any] = {f"reset_ms_{k}": v for k, v in _ms(resets).items()}
 
     if args.steps:
-        guided = GuidedObjectNav(env)
+        extra = {} if args.exploit_camera is None else {"exploit_camera": args.exploit_camera}
+        guided = GuidedObjectNav(env, **extra)
         parts: dict[str, float] = {"step": 0.0, "reset": 0.0, "propose": 0.0}
         proposal = guided._with_proposal  # timed apart from the env's own step and reset
 
@@ -116,6 +118,7 @@ def main() -> None:
             "houses_visited": len(houses),
             "scene_repeat_episodes": args.scene_repeat,
             "camera": args.camera,
+            "exploit_camera": args.exploit_camera,
             "dataset": path,
             "scene_store": os.environ.get("XGX_SCENE_CACHE", "1") != "0",
             "max_rss_mb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1),

@@ -2,7 +2,8 @@
 # Issue 6: from the same IL checkpoint and frame budget, (a) PPO fine-tuning, (b) (a) + the exploit
 # module at inference, (c) XGX fine-tuning; each evaluated on the same validation episodes, beside
 # the IL start point with and without the exploit module.
-# The two trainings run side by side (one core each). Every training resumes; every evaluation
+# The two trainings run side by side (one core each). Every training resumes (--resume starts
+# fresh where a run folder has no checkpoint yet); every evaluation
 # whose JSON exists is skipped.
 set -euo pipefail
 export MUJOCO_GL=egl
@@ -14,10 +15,9 @@ DATASET=data/objectnav/val_g6_100x4.json.gz
 OUT=results/objectnav/finetune
 mkdir -p "$OUT"
 [ -f "$DATASET" ] || $XGX dataset make --split val --houses 100 --episodes-per-house 4 --out "$DATASET"
-resume() { [ -f "$1/latest.pt" ] && echo --resume; true; }
-$XGX train --config configs/finetune_ppo.yaml --total-frames "$FRAMES" $(resume runs/train/ppo) \
+$XGX train --config configs/finetune_ppo.yaml --total-frames "$FRAMES" --resume \
   > runs/train_ppo.json 2> runs/train_ppo.log &
-$XGX train --config configs/finetune_xgx.yaml --total-frames "$FRAMES" $(resume runs/train/xgx) \
+$XGX train --config configs/finetune_xgx.yaml --total-frames "$FRAMES" --resume \
   > runs/train_xgx.json 2> runs/train_xgx.log &
 wait
 cp runs/train/ppo/curve.csv "$OUT/curve_ppo.csv"
@@ -25,7 +25,7 @@ cp runs/train/xgx/curve.csv "$OUT/curve_xgx.csv"
 ev() {  # name checkpoint exploit
   [ -s "$OUT/eval_$1.json" ] && return 0
   $XGX eval --agent policy --agent-option checkpoint=$2 exploit=$3 exploit_rules=paper --dataset "$DATASET" \
-    --episodes "$EPISODES" --camera 128 --no-progress --out-dir runs/eval/finetune_$1 --json --trace \
+    --episodes "$EPISODES" --camera 128 --no-progress --overwrite --out-dir runs/eval/finetune_$1 --json --trace \
     > "$OUT/eval_$1.json.tmp" && mv "$OUT/eval_$1.json.tmp" "$OUT/eval_$1.json"
 }
 ev c_xgx runs/train/xgx/latest.pt true &

@@ -19,7 +19,7 @@ mkdir -p "$OUT" results/objectnav/experts
 for agent in frontier shortest_path; do
   $XGX eval --agent $agent --split val --episodes 200 --camera 128 --no-progress \
     $( [ $agent = frontier ] && echo --agent-option exploit_rules=paper ) \
-    --out-dir runs/eval/${agent}_val200_128 --json > results/objectnav/experts/${agent}_val200.json
+    --overwrite --out-dir runs/eval/${agent}_val200_128 --json > results/objectnav/experts/${agent}_val200.json
 done
 
 # 2600 training episodes from 520 training houses; frontier demonstrations of the first $EPISODES
@@ -31,7 +31,7 @@ $XGX demos --expert frontier --dataset "$DATA" --camera 128 --episodes "$EPISODE
 
 # behaviour cloning (cpu preset: 64x64 RGB-D); held-out accuracy on 5% of the demonstrations
 $XGX il --demos "$DEMOS" --run-dir "$RUN" --epochs ${IL_EPOCHS:-10} --threads 2 \
-  $( [ -f "$RUN/latest.pt" ] && echo --resume ) \
+  --resume \
   > "$OUT/il_summary.json"
 cp "$RUN/curve.png" "$OUT/curve.png"
 cp "$RUN/curve.csv" "$OUT/curve.csv"
@@ -40,25 +40,25 @@ cp "$RUN/curve.csv" "$OUT/curve.csv"
 for exploit in false true; do
   $XGX eval --agent policy --agent-option checkpoint=$RUN/latest.pt exploit=$exploit exploit_rules=paper \
     --split val --episodes 200 --camera 128 --no-progress \
-    --out-dir runs/eval/il_exploit_${exploit}_val200 --json > "$OUT/eval_exploit_${exploit}.json"
+    --overwrite --out-dir runs/eval/il_exploit_${exploit}_val200 --json > "$OUT/eval_exploit_${exploit}.json"
 done
 # ... and with the exploit module alone allowed to call STOP (as in the frontier demonstrations)
 $XGX eval --agent policy --agent-option checkpoint=$RUN/latest.pt exploit=true explorer_stop=false exploit_rules=paper \
   --split val --episodes 200 --camera 128 --no-progress \
-  --out-dir runs/eval/il_exploit_true_nostop_val200 --json > "$OUT/eval_exploit_true_explorer_stop_false.json"
+  --overwrite --out-dir runs/eval/il_exploit_true_nostop_val200 --json > "$OUT/eval_exploit_true_explorer_stop_false.json"
 
 # the same training on all 2,019 successful demonstrations (no held-out episodes), and its
 # evaluations: results/objectnav/il/all_demos/
 ALL=runs/il/cpu_frontier_all
 mkdir -p "$OUT/all_demos"
 $XGX il --demos "$DEMOS" --run-dir "$ALL" --epochs ${IL_EPOCHS:-10} --threads 2 --val-fraction 0 \
-  $( [ -f "$ALL/latest.pt" ] && echo --resume ) > "$OUT/all_demos/il_summary.json"
+  --resume > "$OUT/all_demos/il_summary.json"
 cp "$ALL/curve.png" "$OUT/all_demos/curve.png"
 cp "$ALL/curve.csv" "$OUT/all_demos/curve.csv"
 ilall() {  # name options...
   local name=$1; shift
   $XGX eval --agent policy --agent-option checkpoint=$ALL/latest.pt "$@" exploit_rules=paper --split val --episodes 200 \
-    --camera 128 --no-progress --out-dir runs/eval/ilall_$name --json > "$OUT/all_demos/eval_$name.json"
+    --camera 128 --no-progress --overwrite --out-dir runs/eval/ilall_$name --json > "$OUT/all_demos/eval_$name.json"
 }
 ilall exploit_true exploit=true
 ilall exploit_true_explorer_stop_false exploit=true explorer_stop=false

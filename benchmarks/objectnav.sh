@@ -6,7 +6,7 @@ export MUJOCO_GL=egl
 XGX=.venv/bin/xgx
 $XGX dataset make --split val
 $XGX eval --agent shortest_path --split val --episodes 200 --json --no-progress \
-  --out-dir runs/eval/shortest_path_val200
+  --overwrite --out-dir runs/eval/shortest_path_val200
 cp runs/eval/shortest_path_val200/summary.json results/objectnav/eval_shortest_path_val200.json
 gzip -c runs/eval/shortest_path_val200/episodes.jsonl > results/objectnav/eval_shortest_path_val200_episodes.jsonl.gz
 $XGX bench env --all --steps 2000 --houses 20 --json --out results/objectnav/bench_env.json

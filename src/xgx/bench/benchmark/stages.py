@@ -301,6 +301,7 @@ def eval_argv(m: Method, episodes: int) -> tuple[str, ...]:
         "--camera",
         CAMERA,
         "--no-progress",
+        "--overwrite",  # the row is (re-)made: a stale or interrupted folder is replaced
         "--out-dir",
         m.out_dir,
         "--json",
@@ -319,7 +320,9 @@ def run_all(cfg: BenchmarkConfig) -> None:
     retrained: set[str] = set()
     for s in training_stages():
         if not cfg.only and not s.done():
-            argv = s.argv + (("--resume",) if s.resume_if and Path(s.resume_if).exists() else ())
+            # a training always gets --resume: it continues its checkpoint, or starts fresh in
+            # a folder that has none yet (one interrupted before its first checkpoint)
+            argv = s.argv + (("--resume",) if s.resume_if else ())
             todo.append((s.name, argv, None))
             if s.resume_if is not None:
                 retrained.add(f"checkpoint={s.resume_if}")
