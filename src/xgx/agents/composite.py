@@ -8,12 +8,17 @@ module returns None (counted as a fallback). The goal mask comes from a segmente
 `semantic` observation. Camera tilt is tracked from the executed look_up / look_down actions
 (the robot knows its own commands). Works with any explorer with `reset()` and `act(obs)`;
 an explorer that has `observe(action)` is told the executed action.
+
+The exploit module may read another camera of the environment than the switch and the explorer
+(`FinerView`, `ObjectNavEnv.render_view`): a policy trained on 64x64 frames rendered directly
+leaves the module its 128x128 depth and goal mask, rendered only on exploit-phase steps.
 """
 
 from __future__ import annotations
 
 import dataclasses
 from collections import Counter
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
@@ -30,6 +35,7 @@ from xgx.exploit.module import (
 from xgx.exploit.planner import PlannerConfig
 from xgx.exploit.switch import PhaseSwitch, SwitchConfig
 from xgx.perception.interface import Segmenter
+from xgx.task.camera import Camera, camera_preset
 from xgx.task.spec import LOOK_DOWN, LOOK_UP, TaskSpec
 from xgx.utils.options import declares_options, field_types, typed_options
 
@@ -69,8 +75,31 @@ class StepLog:
     goal_distance_m: list[float] = field(default_factory=list)
 
 
+@dataclass
+class FinerView:
+    """The exploit module's observation through another camera of `env`: this step's
+    observation with `rgb`, `depth` and `semantic` rendered by `env.unwrapped.render_view`."""
+
+    env: Any
+    camera: Camera
+
+    def __call__(self, obs: dict[str, Any]) -> dict[str, Any]:
+        return {**obs, **self.env.unwrapped.render_view(self.camera)}
+
+
+def finer_view(env: Any, camera: str | Camera | None) -> FinerView | None:
+    """`FinerView` of `camera` (a preset name, 'WxH' or a `Camera`), or None for the env's own
+    camera (also when `camera` is it)."""
+    if camera is None:
+        return None
+    cam = camera_preset(camera) if isinstance(camera, str) else camera
+    return None if cam == env.unwrapped.camera else FinerView(env, cam)
+
+
 class CompositeAgent:
-    """XGX's decomposed agent; `teacher` is True on the steps the exploit module chose."""
+    """XGX's decomposed agent; `teacher` is True on the steps the exploit module chose.
+    `exploit_view` (e.g. a `FinerView`) gives the exploit module its observation on exploit
+    steps, at the resolution of `exploit_view.camera`; the switch reads `act`'s observation."""
 
     def __init__(
         self,
@@ -81,10 +110,14 @@ class CompositeAgent:
         segmenter: Segmenter | None = None,
         tilt: TiltTracker | None = None,
         task: TaskSpec | None = None,
+        exploit_view: FinerView | None = None,
     ) -> None:
         self.explorer = explorer
         self.switch = PhaseSwitch(switch, camera)
         exploit = exploit or ExploitConfig()
+        self.exploit_view: Callable[[dict[str, Any]], dict[str, Any]] | None = exploit_view
+        if exploit_view is not None:
+            camera = PinholeCamera.from_spec(exploit_view.camera)
         # the module moves and stops the way the environment does
         self.exploit = ExploitModule(camera, exploit if task is None else exploit.for_task(task))
         self.segmenter = segmenter
@@ -147,6 +180,9 @@ class CompositeAgent:
         if exploiting:
             if not was_exploiting:
                 self.exploit.reset()  # a new exploit phase starts a new local map
+            if self.exploit_view is not None:
+                obs = self.exploit_view(obs)
+                mask = self.goal_mask(obs)
             planned = self.exploit.act(obs, mask, self.tilt.tilt_rad)
             if self.exploit.last is not None:
                 self._episode_reasons[self.exploit.last.reason] += 1
@@ -229,7 +265,12 @@ def lastmile_option_types() -> dict[str, Any]:
         (SwitchConfig, ()),
     ):
         found.update(field_types(cls, exclude))
-    return {**found, "stop_distances": str, "exploit_rules": ExploitRules}
+    return {
+        **found,
+        "stop_distances": str,
+        "exploit_rules": ExploitRules,
+        "exploit_camera": str | None,
+    }
 
 
 @declares_options(lastmile_option_types)
@@ -240,9 +281,12 @@ def exploit_lastmile(env: Any, **options: Any) -> CompositeAgent:
     `stop_distances` ('calibrated', the default: the per-category table of the stop measure;
     'fixed': `stop_distance_m` for every category; or 'bed=1.0,chair=1.05,...', see
     `xgx.exploit.module.parse_stop_distances`) and `exploit_rules` ('default', or 'paper': start
-    from the paper's rules, `xgx.exploit.module.paper_exploit_config`, before the other options).
-    Values are text or objects, coerced by the fields' types (`xgx.utils.options`)."""
+    from the paper's rules, `xgx.exploit.module.paper_exploit_config`, before the other options)
+    and `exploit_camera` (a camera preset or WxH: the module reads that camera's frames, rendered
+    on exploit steps, `FinerView`; default the env's). Values are text or objects, coerced by
+    the fields' types (`xgx.utils.options`)."""
     typed = typed_options(options, lastmile_option_types(), "exploit_lastmile")
+    view = finer_view(env, typed.pop("exploit_camera", None))
     exploit = exploit_config(typed.pop("exploit_rules", "default"))
     stop_distances = typed.pop("stop_distances", None)
     switch_keys = set(field_types(SwitchConfig))
@@ -255,7 +299,13 @@ def exploit_lastmile(env: Any, **options: Any) -> CompositeAgent:
         exploit, planner=dataclasses.replace(exploit.planner, **planner), **typed
     )
     return CompositeAgent(
-        ScanExplorer(), camera_of(env), switch, exploit, tilt=tilt_of(env), task=task_of(env)
+        ScanExplorer(),
+        camera_of(env),
+        switch,
+        exploit,
+        tilt=tilt_of(env),
+        task=task_of(env),
+        exploit_view=view,
     )
 
 

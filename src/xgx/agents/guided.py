@@ -7,6 +7,10 @@ when the explorer should act: explore phase or a planner fallback). The trainer 
 policy's action, executes `exploit_action` where it is >= 0 (a teacher step), and the wrapper
 tells the agent which action was executed (tilt tracking). Running the geometry in the workers
 spreads it over the cores with the rendering. `semantic` is used here and not sent to the learner.
+`exploit_camera` (e.g. '128' under a '64x64' env camera rendered at the policy's input
+resolution) gives the exploit module frames of that camera, rendered on exploit-phase steps only
+(`xgx.agents.composite.FinerView`): last-mile SPL at 64x64 is two points below 128x128
+(results/objectnav/README.md).
 
 At episode end `info` holds flat scalars for logging: `ep_success`, `ep_spl`, `ep_soft_spl`,
 `ep_steps`, `ep_exploit_steps`, `ep_fallback_steps`, `ep_switched`, `ep_coverage`.
@@ -19,9 +23,17 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from xgx.agents.composite import CompositeAgent, NullExplorer, camera_of, task_of, tilt_of
+from xgx.agents.composite import (
+    CompositeAgent,
+    NullExplorer,
+    camera_of,
+    finer_view,
+    task_of,
+    tilt_of,
+)
 from xgx.exploit.module import ExploitConfig
 from xgx.exploit.switch import SwitchConfig
+from xgx.task.camera import Camera
 
 NO_ACTION = -1
 
@@ -36,6 +48,7 @@ class GuidedObjectNav(gym.Wrapper):
         switch: SwitchConfig | None = None,
         exploit: ExploitConfig | None = None,
         keep_semantic: bool = False,
+        exploit_camera: str | Camera | None = None,
     ) -> None:
         super().__init__(env)
         self.propose = propose
@@ -47,6 +60,7 @@ class GuidedObjectNav(gym.Wrapper):
             exploit or ExploitConfig(),
             tilt=tilt_of(env),
             task=task_of(env),
+            exploit_view=finer_view(env, exploit_camera),
         )
         spaces = dict(env.observation_space.spaces)  # type: ignore[attr-defined]
         if not keep_semantic:

@@ -54,6 +54,11 @@ def action_id(action: Any) -> int:
     return int(action)
 
 
+def _images(frame: Frame) -> dict[str, np.ndarray]:
+    """The image observations of a rendered frame (DESIGN section 2)."""
+    return {"rgb": frame.rgb, "depth": frame.depth_m[..., None], "semantic": frame.semantic}
+
+
 @dataclass(frozen=True)
 class StepRecord:
     """What the environment remembers of each pose (for coverage and trajectories)."""
@@ -175,6 +180,8 @@ class ObjectNavEnv(gym.Env):
             }
         )
         self._renderer: HouseRenderer | None = None
+        self._views: dict[Camera, HouseRenderer] = {}
+        """renderers of `render_view`'s other cameras"""
         self._cursor = 0
         self._occluders: dict[int, np.ndarray] = {}
         self.scene: Scene | None = None
@@ -280,6 +287,9 @@ class ObjectNavEnv(gym.Env):
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
+        for renderer in self._views.values():
+            renderer.close()
+        self._views.clear()
 
     # -- internals -----------------------------------------------------------------------------
 
@@ -313,13 +323,32 @@ class ObjectNavEnv(gym.Env):
         dx, dy = p.x_m - s.x_m, p.y_m - s.y_m
         c, si = math.cos(s.yaw_rad), math.sin(s.yaw_rad)
         return {
-            "rgb": frame.rgb,
-            "depth": frame.depth_m[..., None],
-            "semantic": frame.semantic,
+            **_images(frame),
             "objectgoal": np.array([self.episode.category_id], np.int64),
             "gps": np.array([dx * c + dy * si, dx * si - dy * c], np.float32),
             "compass": np.array([wrap_angle(p.yaw_rad - s.yaw_rad)], np.float32),
         }
+
+    def render_view(self, camera: str | Camera) -> dict[str, np.ndarray]:
+        """`rgb`, `depth` and `semantic` of the current pose through another camera (its own
+        resolution and field of view; the contract of the observations): e.g. the exploit
+        module's finer view where the policy reads a coarser camera. One more renderer per
+        camera, created at the first call and given each new house when next asked."""
+        cam = camera_preset(camera) if isinstance(camera, str) else camera
+        if self.scene is None:
+            raise RuntimeError("render_view() called before reset()")
+        if cam.height_m != self.camera.height_m:
+            raise ValueError(
+                f"render_view: a camera at {cam.height_m} m is not the agent's "
+                f"({self.camera.height_m} m)"
+            )
+        renderer = self._views.get(cam)
+        if renderer is None:
+            renderer = self._views[cam] = HouseRenderer(cam)
+        if renderer.house is not self.scene.house:
+            renderer.set_house(self.scene.house)
+        p = self.pose
+        return _images(renderer.render(p.x_m, p.y_m, p.yaw_rad, p.tilt_rad))
 
     def occluders(self) -> np.ndarray:
         """bool (ny, nx): cells under walls or furniture taller than the camera (block the view)."""
