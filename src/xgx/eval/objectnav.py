@@ -10,15 +10,30 @@ dataset with its sha256, the evaluated checkpoint's sha256, the exploit rules, t
 agent and its options). The folder is `xgx.utils.runs`'s: an existing non-empty one is refused
 unless `--resume` (keep its episodes, run the others) or `--overwrite`, and a lock keeps a second
 evaluation out of it. `--json` prints the summary.
+
+`--jobs N` splits the episodes to run into N contiguous blocks, each evaluated by a worker
+process with its own environment, renderer and agent (one rasteriser and one torch thread each:
+`LP_NUM_THREADS=1`, `OMP_NUM_THREADS=1`; workers die with the parent and leave Ctrl-C to it).
+Records are appended as they arrive and `episodes.jsonl` is rewritten in episode order at the
+end. An episode's record does not depend on the process that ran it, so per-episode records
+equal `--jobs 1`'s (tests/objectnav/test_eval_jobs.py), except for an agent that carries a
+random stream from one episode to the next (`--agent policy` samples its actions with one
+generator seeded once): each block's agent starts the stream from the seed, so the first block
+equals `--jobs 1` and the others are other samples of the same evaluation.
 """
 
 from __future__ import annotations
 
+import contextlib
 import inspect
 import json
+import multiprocessing as mp
+import os
+import queue
 import sys
 import time
-from collections.abc import Callable
+import traceback
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -35,7 +50,7 @@ from xgx.eval.trace import Tracer, episode_facts
 from xgx.task import metrics
 from xgx.utils.checkpoint import fixed_on_resume
 from xgx.utils.hashing import file_sha256
-from xgx.utils.procs import Interrupted, stop_on_signals
+from xgx.utils.procs import Interrupted, StopFlag, child_init, stop_on_signals
 from xgx.utils.runlog import ProgressLine
 from xgx.utils.runs import RunDir, append_line, read_jsonl, write_atomic
 
@@ -84,6 +99,9 @@ class EvalConfig:
     """continue an interrupted evaluation in --out-dir (its recorded episodes are kept)"""
     overwrite: bool = False
     """empty an existing --out-dir first (without this or --resume it is refused)"""
+    jobs: int = 1
+    """worker processes, each evaluating a contiguous block of the episodes (see the module
+    docstring for agents that carry a random stream across episodes)"""
 
 
 UNIT_INTERVAL = ("spl", "soft_spl", "coverage", "scov")
@@ -166,22 +184,35 @@ def summarize(records: list[dict[str, Any]]) -> dict[str, Any]:
     return out
 
 
+def make_env_and_agent(
+    cfg: EvalConfig,
+    options: dict[str, Any],
+    dataset_path: str,
+    episodes: list[ds.Episode] | None = None,
+) -> tuple[ObjectNavEnv, Agent]:
+    """The evaluation's environment (reset with the seed) and agent; a `--jobs` worker builds
+    its own the same way."""
+    env = ObjectNavEnv(
+        dataset_path=dataset_path, episodes=episodes, camera=cfg.camera, sliding=cfg.sliding
+    )
+    env.reset(seed=cfg.seed)
+    return env, make_agent(cfg.agent, env, **options)
+
+
 def main(argv: list[str]) -> int:
     cfg = tyro.cli(EvalConfig, args=argv)
     # bad input fails here, before any episode runs (xgx.cli prints it as one line)
     if cfg.episodes is not None and cfg.episodes <= 0:
         raise ValueError(f"--episodes must be positive, got {cfg.episodes}")
+    if cfg.jobs <= 0:
+        raise ValueError(f"--jobs must be positive, got {cfg.jobs}")
     options = agent_options(cfg.agent, cfg.agent_option)
     dataset_path = cfg.dataset or str(ds.default_split(cfg.split))
     episodes = ds.load(dataset_path)
     ds.check_starts(episodes, dataset_path)  # every start of the file, not only the first N
-    env = ObjectNavEnv(
-        dataset_path=dataset_path, episodes=episodes, camera=cfg.camera, sliding=cfg.sliding
-    )
-    env.reset(seed=cfg.seed)
     if "seed" in inspect.signature(factory(cfg.agent)).parameters and "seed" not in options:
         options["seed"] = cfg.seed
-    agent = make_agent(cfg.agent, env, **options)
+    env, agent = make_env_and_agent(cfg, options, dataset_path, episodes)
     n = len(env.episodes) if cfg.episodes is None else min(cfg.episodes, len(env.episodes))
     stamp = time.strftime("%Y%m%d-%H%M%S")
     split = cfg.split if cfg.dataset is None else Path(cfg.dataset).name.split(".")[0]
@@ -267,6 +298,9 @@ def evaluate_into(
         ProgressLine(f"eval {cfg.agent}", n, len(done), "episodes", cfg.progress) as bar,
     ):
 
+        def interrupted() -> Interrupted:
+            return Interrupted(stop.signum, None, f"{len(done)} of {n} episodes in {jsonl_path}")
+
         def log(record: dict[str, Any]) -> None:
             nonlocal new_steps
             append_line(jsonl, json.dumps(record))
@@ -274,11 +308,16 @@ def evaluate_into(
             new_steps += int(record["num_steps"])
             bar.update(len(done))
             if stop:
-                raise Interrupted(stop.signum, None, f"{len(done)} of {n} episodes in {jsonl_path}")
+                raise interrupted()
 
-        evaluate(env, agent, todo, log, cfg.trace)
+        if cfg.jobs <= 1:
+            evaluate(env, agent, todo, log, cfg.trace)
+        else:
+            evaluate_in_workers(cfg, options, dataset_path, todo, log, stop, interrupted)
     seconds = time.perf_counter() - t0
     records = sorted(done, key=lambda r: int(r["episode_index"]))
+    if cfg.jobs > 1:  # appended as the workers finished them: in episode order now
+        write_atomic(jsonl_path, "".join(json.dumps(r) + "\n" for r in records))
     summary = summarize(records)
     summary["failures"] = failures.breakdown(records, env.max_steps)
     summary.update(facts)
@@ -287,12 +326,121 @@ def evaluate_into(
             "steps_per_s": new_steps / max(seconds, 1e-9),
             "seconds": seconds,
             "resumed_episodes": n - len(todo),
+            "jobs": cfg.jobs,
             "out_dir": str(run.path),
             "command": "xgx eval " + " ".join(argv),
         }
     )
     run.write_json("summary.json", summary)
     return summary
+
+
+def blocks(indices: list[int], jobs: int) -> list[list[int]]:
+    """`indices` in at most `jobs` contiguous blocks of nearly equal size (none empty)."""
+    k, extra = divmod(len(indices), jobs)
+    out, start = [], 0
+    for j in range(jobs):
+        size = k + (1 if j < extra else 0)
+        if size:
+            out.append(indices[start : start + size])
+        start += size
+    return out
+
+
+@contextlib.contextmanager
+def _environ(**values: str) -> Iterator[None]:
+    """Set environment variables for the processes started inside (spawned children copy the
+    parent's environment at start); restored afterwards."""
+    old = {k: os.environ.get(k) for k in values}
+    os.environ.update(values)
+    try:
+        yield
+    finally:
+        for k, v in old.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+
+
+def _worker(
+    cfg: EvalConfig,
+    options: dict[str, Any],
+    dataset_path: str,
+    indices: list[int],
+    results: Any,
+    parent_pid: int,
+) -> None:
+    """A `--jobs` worker: evaluate `indices` in order, putting ('record', record) on `results`
+    for each, then ('done', None); ('error', text) if anything fails."""
+    child_init(parent_pid)
+    index = None
+    try:
+        env, agent = make_env_and_agent(cfg, options, dataset_path)
+        for index in indices:
+            results.put(("record", run_episode(env, agent, index, cfg.trace)))
+        env.close()
+        results.put(("done", None))
+    except BaseException as exc:  # reported to the parent, which stops the others
+        where = "building the env and agent" if index is None else f"episode {index}"
+        results.put(("error", f"{where}: {exc!r}\n{traceback.format_exc()}"))
+
+
+def evaluate_in_workers(
+    cfg: EvalConfig,
+    options: dict[str, Any],
+    dataset_path: str,
+    indices: list[int],
+    on_episode: Callable[[dict[str, Any]], object],
+    stop: StopFlag,
+    interrupted: Callable[[], Exception],
+) -> None:
+    """`evaluate` over `cfg.jobs` worker processes (contiguous blocks of `indices`): calls
+    `on_episode` with each record as it arrives. A stop request (`stop`: raises
+    `interrupted()`), a worker's error or its death stops every worker; they are gone when this
+    returns or raises."""
+    ctx = mp.get_context("spawn")
+    results = ctx.Queue()
+    workers = [
+        ctx.Process(
+            target=_worker,
+            args=(cfg, options, dataset_path, block, results, os.getpid()),
+            name=f"xgx-eval-{k}",
+            daemon=True,
+        )
+        for k, block in enumerate(blocks(indices, cfg.jobs))
+    ]
+    try:
+        # one rasteriser thread and one torch thread per worker: the cores are the workers'
+        with _environ(LP_NUM_THREADS="1", OMP_NUM_THREADS="1"):
+            for w in workers:
+                w.start()
+        finished = 0
+        while finished < len(workers):
+            if stop:
+                raise interrupted()
+            try:
+                kind, payload = results.get(timeout=0.5)
+            except queue.Empty:
+                dead = [w for w in workers if w.exitcode not in (None, 0)]
+                if dead:
+                    raise RuntimeError(
+                        f"xgx eval: worker {dead[0].name} died (exit code {dead[0].exitcode})"
+                    ) from None
+                continue
+            if kind == "record":
+                on_episode(payload)
+            elif kind == "done":
+                finished += 1
+            else:
+                raise RuntimeError(f"xgx eval: a worker failed at {payload}")
+    finally:
+        for w in workers:
+            if w.is_alive():
+                w.terminate()
+        for w in workers:
+            w.join(timeout=10)
+        results.close()
 
 
 def print_summary(cfg: EvalConfig, summary: dict[str, Any]) -> None:

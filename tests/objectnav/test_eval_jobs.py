@@ -1,0 +1,110 @@
+"""`xgx eval --jobs N`: the same per-episode records and summary as one process, in episode
+order; the run folder's rules hold; workers stop with the parent (a signal, or SIGKILL)."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from xgx.eval import objectnav
+from xgx.utils.procs import descendants, pid_alive
+from xgx.utils.runs import RunDirError
+
+ROOT = Path(__file__).resolve().parents[2]
+TIMING = ("seconds", "steps_per_s", "command", "out_dir", "jobs")
+SLOW_CAMERA = "320x240"
+"""episodes that last long enough to be interrupted"""
+
+
+def _eval(small_dataset: str, out: Path, *extra: str, camera: str = "48x36") -> list[str]:
+    return [
+        "--agent",
+        "exploit_lastmile",
+        "--dataset",
+        small_dataset,
+        "--camera",
+        camera,
+        "--no-progress",
+        "--json",
+        "--out-dir",
+        str(out),
+        *extra,
+    ]
+
+
+def test_jobs_2_equals_jobs_1(small_dataset: str, tmp_path: Path, capsys) -> None:  # type: ignore[no-untyped-def]
+    one, two = tmp_path / "one", tmp_path / "two"
+    assert objectnav.main(_eval(small_dataset, one, "--episodes", "5")) == 0
+    assert objectnav.main(_eval(small_dataset, two, "--episodes", "5", "--jobs", "2")) == 0
+    lines = (two / "episodes.jsonl").read_text().splitlines()
+    assert lines == (one / "episodes.jsonl").read_text().splitlines()  # byte for byte, in order
+    assert [json.loads(r)["episode_index"] for r in lines] == list(range(5))
+    summaries = [json.loads(line) for line in capsys.readouterr().out.splitlines()]
+    assert [s["jobs"] for s in summaries] == [1, 2]
+    a, b = ({k: v for k, v in s.items() if k not in TIMING} for s in summaries)
+    assert a == b
+    assert json.loads((two / "summary.json").read_text())["success"] == summaries[1]["success"]
+    with pytest.raises(RunDirError):  # the folder's rules hold for --jobs: no silent overwrite
+        objectnav.main(_eval(small_dataset, two, "--episodes", "5", "--jobs", "2"))
+
+
+def test_blocks_are_contiguous_and_cover_the_episodes() -> None:
+    assert objectnav.blocks(list(range(7)), 3) == [[0, 1, 2], [3, 4], [5, 6]]
+    assert objectnav.blocks([1, 4, 5], 5) == [[1], [4], [5]]
+    with pytest.raises(ValueError, match="--jobs"):
+        objectnav.main(["--jobs", "0"])
+
+
+def _launch(small_dataset: str, out: Path) -> subprocess.Popen[str]:
+    env = {**os.environ, "PYTHONPATH": str(ROOT / "src")}
+    code = "import sys; from xgx.eval.objectnav import main; sys.exit(main(sys.argv[1:]))"
+    args = _eval(small_dataset, out, "--jobs", "2", camera=SLOW_CAMERA)
+    return subprocess.Popen(
+        [sys.executable, "-c", code, *args],
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+
+
+def _wait(condition, timeout_s: float) -> bool:  # type: ignore[no-untyped-def]
+    deadline = time.time() + timeout_s
+    while time.time() < deadline:
+        if condition():
+            return True
+        time.sleep(0.05)
+    return False
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("how", ["SIGINT", "SIGKILL"])
+def test_workers_stop_with_the_parent(small_dataset: str, tmp_path: Path, how: str) -> None:
+    """SIGINT: the parent stops its workers, keeps the records on disk and says so in one
+    line (exit 130); SIGKILL: the workers die with it. ~10 s each."""
+    proc = _launch(small_dataset, tmp_path / "run")
+    try:
+        assert _wait(lambda: len(descendants(proc.pid)) >= 2, 30.0), "workers never started"
+        workers = descendants(proc.pid)
+        proc.send_signal(getattr(signal, how))
+        proc.wait(timeout=30)
+        assert _wait(lambda: not any(pid_alive(p) for p in workers), 10.0), "a worker outlived"
+        if how == "SIGINT":
+            assert proc.returncode == 128 + signal.SIGINT
+            assert proc.stderr is not None
+            assert "stopped by SIGINT" in proc.stderr.read()
+            run = tmp_path / "run"
+            args = _eval(small_dataset, run, "--resume", "--jobs", "2", camera=SLOW_CAMERA)
+            assert objectnav.main(args) == 0
+            records = [json.loads(r) for r in (run / "episodes.jsonl").read_text().splitlines()]
+            assert [r["episode_index"] for r in records] == list(range(8))
+    finally:
+        proc.kill()
+        proc.wait()
