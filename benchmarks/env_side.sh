@@ -10,7 +10,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 export MUJOCO_GL=egl
 BASE=${1:-7421730}
-OUT=results/objectnav/bench_env_side.json
+OUT=${OUT:-results/objectnav/bench_env_side.json}
 tmp=$(mktemp -d)
 trap 'git worktree remove --force "$tmp/base" >/dev/null 2>&1 || true; rm -rf "$tmp"' EXIT
 git worktree add --detach "$tmp/base" "$BASE" >/dev/null 2>&1
