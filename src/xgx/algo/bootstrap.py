@@ -24,15 +24,18 @@ def final_values(
     executed: torch.Tensor,
     keys: Sequence[str] | None = None,
 ) -> torch.Tensor:
-    """Critic value of the final observation of each truncated episode (0 elsewhere); `keys`
-    selects the policy's observation keys (default: all of the final observation's)."""
-    values = torch.zeros(len(truncated))
+    """Critic value of the final observation of each truncated episode (0 elsewhere), on the
+    device of `hidden`; `keys` selects the policy's observation keys (default: all of the final
+    observation's)."""
+    values = torch.zeros(len(truncated), device=hidden.device)
     idx = np.flatnonzero(truncated)
     if len(idx) == 0:
         return values
     final = info["final_obs"]
     names = list(keys) if keys is not None else list(final[idx[0]])
-    obs = {k: torch.as_tensor(np.stack([final[i][k] for i in idx])) for k in names}
+    obs = {
+        k: torch.as_tensor(np.stack([final[i][k] for i in idx])).to(hidden.device) for k in names
+    }
     with torch.no_grad():
         _, v, _ = policy.forward_step(
             obs, hidden[idx], torch.zeros(len(idx), dtype=torch.bool), executed[idx]

@@ -54,15 +54,17 @@ class RolloutStorage:
         num_envs: int,
         obs_example: Mapping[str, torch.Tensor],
         hidden_shape: tuple[int, int],
+        device: torch.device | str = "cpu",
     ) -> RolloutStorage:
-        """Zeroed storage; `obs_example[k]` is a (N, ...) batch giving shape and dtype."""
+        """Zeroed storage on `device`; `obs_example[k]` is a (N, ...) batch giving shape and
+        dtype."""
         t, n = num_steps, num_envs
 
         def zeros(*shape: int, dtype: torch.dtype = torch.float32) -> torch.Tensor:
-            return torch.zeros(*shape, dtype=dtype)
+            return torch.zeros(*shape, dtype=dtype, device=device)
 
         return cls(
-            obs={k: torch.zeros(t + 1, *v.shape, dtype=v.dtype) for k, v in obs_example.items()},
+            obs={k: zeros(t + 1, *v.shape, dtype=v.dtype) for k, v in obs_example.items()},
             hidden=zeros(t + 1, n, *hidden_shape),
             episode_start=zeros(t + 1, n, dtype=torch.bool),
             prev_actions=zeros(t + 1, n, dtype=torch.long),

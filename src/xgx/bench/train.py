@@ -4,7 +4,14 @@ For each process count K it launches a short `xgx train` run (through `torchrun`
 the same per-process settings and a fresh policy, and measures, from process 0's curve, the
 environment steps of all processes per second of wall time over the updates after the first
 `warmup_updates` (which pay for imports, spawning workers and building houses). Prints JSON:
-one row per K with steps/s, rollout / learner seconds per update, and the speed-up over K = 1.
+one row per K with steps/s, rollout / learner seconds per update, the speed-up over K = 1, and
+where process 0's time goes (its curve.csv, `xgx.train.rl`): `ms_per_env_step` by part of the
+rollout (`sim`: ObjectNavEnv steps and resets, rendering included; `exploit`: the guided
+wrapper's switch and exploit module; `vector`: the vector env's batching, in-process envs only;
+`obs`: numpy -> torch, `policy.prepare`, storage; `policy`: inference and sampling; `teacher`;
+`env`: the wall time of `envs.step`, i.e. sim + exploit + vector in one process; `other`: the
+rest of the rollout loop), `learner_ms_per_sample` and `learner_seconds_per_epoch`; and the
+1-minute load average before and after each K (the machine may be shared).
 """
 
 from __future__ import annotations
@@ -21,6 +28,10 @@ from pathlib import Path
 from typing import Any
 
 import tyro
+import yaml
+
+ROLLOUT_PARTS = ("sim", "exploit", "vector", "obs", "policy", "teacher", "env")
+"""the rollout parts `xgx train` writes as `{part}_seconds` to curve.csv"""
 
 
 @dataclass
@@ -78,6 +89,7 @@ def run_one(cfg: BenchTrainConfig, k: int, run_dir: Path) -> dict[str, Any]:
         "--no-progress",
     ]  # fmt: skip
     env = {**os.environ, "MUJOCO_GL": "egl", "OMP_NUM_THREADS": str(cfg.threads)}
+    load_before = os.getloadavg()[0]
     done = subprocess.run(xgx_command(args, k), env=env, capture_output=True, text=True)
     if done.returncode != 0:
         raise RuntimeError(f"xgx train with {k} processes failed:\n{done.stderr[-3000:]}")
@@ -85,13 +97,27 @@ def run_one(cfg: BenchTrainConfig, k: int, run_dir: Path) -> dict[str, Any]:
         rows = list(csv.DictReader(f))[cfg.warmup_updates :]
     steps = cfg.rollout_steps * cfg.num_envs * k * len(rows)
     seconds = sum(float(r["rollout_seconds"]) + float(r["learner_seconds"]) for r in rows)
+
+    def mean(key: str) -> float:
+        return sum(float(r[key]) for r in rows) / len(rows)
+
+    own_steps = cfg.rollout_steps * cfg.num_envs  # process 0's env steps per update
+    parts = {p: mean(f"{p}_seconds") for p in ROLLOUT_PARTS}
+    parts["other"] = mean("rollout_seconds") - sum(
+        parts[p] for p in ROLLOUT_PARTS if p not in ("sim", "exploit", "vector")
+    )
+    epochs = int(yaml.safe_load((run_dir / "config.yaml").read_text())["ppo"]["epochs"])
     return {
         "nproc": k,
         "steps_per_s": steps / seconds,
         "measured_updates": len(rows),
-        "rollout_seconds_per_update": sum(float(r["rollout_seconds"]) for r in rows) / len(rows),
-        "learner_seconds_per_update": sum(float(r["learner_seconds"]) for r in rows) / len(rows),
-        "env_seconds_per_update": sum(float(r["env_seconds"]) for r in rows) / len(rows),
+        "rollout_seconds_per_update": mean("rollout_seconds"),
+        "learner_seconds_per_update": mean("learner_seconds"),
+        "env_seconds_per_update": mean("env_seconds"),
+        "ms_per_env_step": {p: 1000 * v / own_steps for p, v in parts.items()},
+        "learner_ms_per_sample": 1000 * mean("learner_seconds") / own_steps,
+        "learner_seconds_per_epoch": mean("learner_seconds") / epochs,
+        "load_avg_1m": [load_before, os.getloadavg()[0]],
     }
 
 

@@ -7,7 +7,11 @@ i is the first of an episode: the hidden state is zeroed before that step and th
 action is "none" (id 0 of the embedding, real actions are shifted by one).
 
 The encoder is any module mapping a dict of (B, ...) observation tensors to (B, feature_dim)
-features; the task supplies it (a small grid CNN for MiniGrid, a ResNet for ObjectNav).
+features; the task supplies it (a small grid CNN for MiniGrid, a ResNet for ObjectNav). An
+encoder may split off the part of its work that has no weights as `prepare(obs)` (e.g. uint8
+HWC images to the network's float CHW input): `RecurrentActorCritic.prepare` runs it once per
+observation, rollouts store what it returns, and the encoder takes raw or prepared batches
+alike, so the learner does not redo it in every epoch.
 """
 
 from __future__ import annotations
@@ -63,8 +67,17 @@ class RecurrentActorCritic(nn.Module):
         nn.init.zeros_(self.critic.bias)
 
     def initial_hidden(self, num_envs: int) -> torch.Tensor:
-        """Zero recurrent state, (N, num_layers, hidden_size)."""
-        return torch.zeros(num_envs, self.num_layers, self.hidden_size)
+        """Zero recurrent state, (N, num_layers, hidden_size), on the policy's device."""
+        return torch.zeros(num_envs, self.num_layers, self.hidden_size, device=self.device)
+
+    @property
+    def device(self) -> torch.device:
+        return self.actor.weight.device
+
+    def prepare(self, obs: Obs) -> Obs:
+        """The encoder's weight-free input preparation (`encoder.prepare`; none: `obs` as is)."""
+        prepare = getattr(self.encoder, "prepare", None)
+        return obs if prepare is None else prepare(obs)
 
     def _inputs(
         self, obs: Obs, prev_actions: torch.Tensor, episode_start: torch.Tensor

@@ -32,9 +32,8 @@ import numpy as np
 import torch
 
 from xgx import __version__
-from xgx.algo import bootstrap
 from xgx.algo.ppo import PPOConfig, ppo_update
-from xgx.algo.storage import RolloutStorage
+from xgx.algo.rollout import Collector, Proposal, no_teacher
 from xgx.envs.minigrid import make_vector_env
 from xgx.exploit.grid_bfs import plan_actions
 from xgx.policy.actor_critic import RecurrentActorCritic
@@ -199,15 +198,12 @@ def check_resumable(state: dict[str, Any], cfg: RunConfig, path: Path) -> None:
 # ---------------------------------------------------------------- one run
 
 
-def _exploit_override(
-    algo: Algo, images: np.ndarray, sampled: torch.Tensor
-) -> tuple[torch.Tensor, torch.Tensor]:
-    """Executed actions and the teacher flags: the planner's action where it has one (XGX)."""
-    if algo == "ppo":
-        return sampled, torch.zeros_like(sampled, dtype=torch.bool)
-    planned = torch.from_numpy(plan_actions(images))
-    teacher = planned >= 0
-    return torch.where(teacher, planned, sampled), teacher
+def planner_proposals(obs: dict[str, np.ndarray]) -> Proposal:
+    """XGX's teacher on MiniGrid: the planner's action where the goal is in view and reachable
+    through seen cells (`xgx.exploit.grid_bfs`), as a boolean mask."""
+    planned = torch.from_numpy(plan_actions(obs["image"]))
+    mask = planned >= 0
+    return Proposal(planned.clamp_min(0), mask)
 
 
 def train_run(
@@ -259,18 +255,11 @@ def _train_run(
     # fresh episodes on resume, seeded by the update so a resumed run is itself reproducible
     env_seed = cfg.seed * 100_003 + update * 1_009
     obs_np, _ = envs.reset(seed=[env_seed + i for i in range(cfg.num_envs)])
-    obs = obs_to_tensor(obs_np)
-    storage = RolloutStorage.allocate(
-        cfg.num_steps, cfg.num_envs, obs, (policy.num_layers, policy.hidden_size)
-    )
-    storage.set_first(
-        obs,
-        policy.initial_hidden(cfg.num_envs),
-        torch.ones(cfg.num_envs, dtype=torch.bool),
-        torch.zeros(cfg.num_envs, dtype=torch.long),
-    )
+    teacher = planner_proposals if cfg.algo == "xgx" else None
+    collector = Collector.start(envs, obs_np, policy, cfg.num_steps, teacher=teacher)
     writer = run.tensorboard(frames if path is not None else None) if cfg.tensorboard else None
     ep_return = np.zeros(cfg.num_envs)
+    learner_seconds = 0.0
     start_time = time.perf_counter()
     start_frames = frames
 
@@ -283,45 +272,18 @@ def _train_run(
             raise Interrupted(stop.signum, saved, f"{frames} frames of {run.path.name}")
         t0 = time.perf_counter()
         steps = max(1, min(cfg.num_steps, math.ceil((cfg.frames - frames) / cfg.num_envs)))
-        rollout = storage if steps == cfg.num_steps else storage.prefix(steps)
         episodes = 0
-        for t in range(steps):
-            hidden, start = rollout.hidden[t], rollout.episode_start[t]
-            sampled, dist, values, next_hidden = policy.act(
-                {k: v[t] for k, v in rollout.obs.items()}, hidden, start, rollout.prev_actions[t]
-            )
-            executed, teacher = _exploit_override(cfg.algo, obs_np["image"], sampled)
-            obs_np, reward, terminated, truncated, info = envs.step(executed.numpy())
-            truncated = truncated & ~terminated
-            final_values = bootstrap.final_values(policy, info, truncated, next_hidden, executed)
-            rollout.insert(
-                actions=executed,
-                logprobs=dist.log_prob(executed),
-                sampled_logprobs=dist.log_prob(sampled),
-                values=values,
-                rewards=torch.as_tensor(reward, dtype=torch.float32),
-                terminated=torch.as_tensor(terminated),
-                truncated=torch.as_tensor(truncated),
-                final_values=final_values,
-                teacher=teacher,
-                next_obs=obs_to_tensor(obs_np),
-                next_hidden=next_hidden,
-            )
-            ep_return += reward
-            for i in np.flatnonzero(terminated | truncated):
+        for step in collector.collect(steps):
+            ep_return += step.reward
+            for i in np.flatnonzero(step.terminated | step.truncated):
                 returns_window.append(float(ep_return[i]))
                 ep_return[i] = 0.0
                 episodes += 1
-        with torch.no_grad():
-            _, last_values, _ = policy.forward_step(
-                {k: v[-1] for k, v in rollout.obs.items()},
-                rollout.hidden[-1],
-                rollout.episode_start[-1],
-                rollout.prev_actions[-1],
-            )
-        rollout.values[-1] = last_values
+        rollout = collector.finish(steps)
+        t1 = time.perf_counter()
         stats = ppo_update(policy, optimizer, rollout, cfg.ppo)
-        rollout.after_update()
+        collector.after_update(rollout)
+        learner_seconds += time.perf_counter() - t1
         update += 1
         frames += steps * cfg.num_envs
         row = {
@@ -352,6 +314,8 @@ def _train_run(
         "budget_frames": cfg.frames,
         "train_wall_s": wall,
         "train_steps_per_s": (frames - start_frames) / wall if wall > 0 else float("nan"),
+        # this call's training seconds by part (`xgx.algo.rollout.RolloutTimes`, and PPO)
+        "train_seconds_by_part": {**asdict(collector.times), "learner_s": learner_seconds},
         "curve": curve,
     }
     if cfg.eval_episodes > 0:
@@ -398,15 +362,15 @@ def evaluate(
     teacher_frac: list[float] = []
     done_count = [0] * num_envs
     generator = torch.Generator().manual_seed(cfg.seed + seed_offset)
-    mode: Algo = "xgx" if use_exploit else "ppo"  # who acts while the goal is in view
     while sum(done_count) < episodes:
         logits, _, hidden = policy.forward_step(obs_to_tensor(obs_np), hidden, start, prev)
         sampled = torch.multinomial(torch.softmax(logits, -1), 1, generator=generator).squeeze(-1)
-        executed, teacher = _exploit_override(mode, obs_np["image"], sampled)
+        proposal = planner_proposals(obs_np) if use_exploit else no_teacher(num_envs)
+        executed = torch.where(proposal.mask, proposal.actions, sampled)
         obs_np, reward, terminated, truncated, _ = envs.step(executed.numpy())
         ep_return += reward
         ep_len += 1
-        ep_teacher += teacher.numpy()
+        ep_teacher += proposal.mask.numpy()
         done = terminated | truncated
         for i in np.flatnonzero(done):
             if done_count[i] < quota[i]:

@@ -54,10 +54,9 @@ import numpy as np
 import torch
 
 from xgx import __version__
-from xgx.algo import bootstrap
 from xgx.algo.distributed import Distributed
 from xgx.algo.ppo import ppo_update
-from xgx.algo.storage import RolloutStorage
+from xgx.algo.rollout import Collector, Proposal, RolloutTimes, Transition
 from xgx.policy.actor_critic import RecurrentActorCritic
 from xgx.policy.objectnav_net import PolicyConfig
 from xgx.train.rl_config import (
@@ -69,6 +68,7 @@ from xgx.train.rl_config import (
     validate,
 )
 from xgx.train.rl_start import Progress, on_every_rank, open_run
+from xgx.train.timing import SIM_SECONDS, WORKER_SECONDS, env_part_seconds
 from xgx.utils.checkpoint import CheckpointError, checkpoint_state, set_rng_state
 from xgx.utils.procs import Interrupted, StopFlag, child_init, stop_on_signals
 from xgx.utils.runlog import ProgressLine, log_row
@@ -104,6 +104,7 @@ def _make_env(cfg: TrainConfig, parent_pid: int) -> Callable[[], Any]:
         from xgx.envs.objectnav.env import ObjectNavEnv
         from xgx.exploit.module import exploit_config
         from xgx.exploit.switch import SwitchConfig
+        from xgx.train.timing import StepSeconds
 
         path = cfg.env.dataset or str(ds.default_split(cfg.env.split))
         env = ObjectNavEnv(
@@ -112,12 +113,13 @@ def _make_env(cfg: TrainConfig, parent_pid: int) -> Callable[[], Any]:
             max_steps=cfg.env.max_episode_steps,
             episode_order="random",
         )
-        return GuidedObjectNav(
-            env,
+        guided = GuidedObjectNav(
+            StepSeconds(env, SIM_SECONDS),
             propose=cfg.mode == "xgx",
             switch=SwitchConfig(delta_m=cfg.exploit.delta_m),
             exploit=exploit_config(cfg.exploit.exploit_rules),
         )
+        return StepSeconds(guided, WORKER_SECONDS)
 
     return make
 
@@ -138,8 +140,14 @@ def make_envs(cfg: TrainConfig, rank: int) -> tuple[Any, list[int]]:
     return envs, ids
 
 
-def policy_obs(obs: dict[str, np.ndarray]) -> dict[str, torch.Tensor]:
-    return {k: torch.as_tensor(np.asarray(obs[k])) for k in POLICY_KEYS}
+def wrapper_proposals(obs: dict[str, np.ndarray]) -> Proposal:
+    """XGX's teacher on ObjectNav: the guided wrapper's `exploit_action` (computed in the env
+    workers, `NO_ACTION` where the explorer acts) as a boolean mask."""
+    from xgx.agents.guided import NO_ACTION
+
+    proposed = torch.as_tensor(np.asarray(obs["exploit_action"]), dtype=torch.long)
+    mask = proposed != NO_ACTION
+    return Proposal(torch.where(mask, proposed, 0), mask)
 
 
 # ------------------------------------------------------------------------------ the policy
@@ -220,13 +228,8 @@ def _train(
     seed = cfg.run.seed
     obs_np, _ = envs.reset(seed=[seed * 100_003 + progress.update * 7919 + i for i in env_ids])
     n, t_max = cfg.rollout.num_envs, cfg.rollout.rollout_steps
-    hidden = policy.initial_hidden(n)
-    start = torch.ones(n, dtype=torch.bool)
-    prev = torch.zeros(n, dtype=torch.long)
-    storage = RolloutStorage.allocate(
-        t_max, n, policy_obs(obs_np), (policy.num_layers, policy.hidden_size)
-    )
-    storage.set_first(policy_obs(obs_np), hidden, start, prev)
+    teacher = wrapper_proposals if cfg.mode == "xgx" else None
+    collector = Collector.start(envs, obs_np, policy, t_max, POLICY_KEYS, teacher)
     frames_per_step = n * group.world_size
     total = cfg.schedule.total_frames
     writer = run.tensorboard(purge_step=progress.frames if state is not None else None)
@@ -247,62 +250,24 @@ def _train(
         generators = [
             torch.Generator().manual_seed(seed * 1_000_003 + u * 997 + i) for i in env_ids
         ]
-        t0 = time.perf_counter()
-        episodes: list[dict[str, float]] = []
-        steps = 0
-        env_seconds = 0.0
-        policy.eval()
-        for t in range(steps_u):
-            if stop and not group.active:  # one process: stop now; a group agrees below
-                break
-            if group.should_preempt(
+
+        def cut(t: int, u: int = u, steps_u: int = steps_u) -> bool:
+            # one process stops at once on a signal (a group agrees after the update)
+            return (bool(stop) and not group.active) or group.should_preempt(
                 u, t, steps_u, cfg.ddppo.sync_fraction, cfg.ddppo.min_rollout_fraction
-            ):
-                break
-            with torch.no_grad():
-                logits, values, next_hidden = policy.forward_step(
-                    policy_obs(obs_np), hidden, start, prev
-                )
-            probs = torch.softmax(logits, -1)
-            sampled = torch.stack(
-                [torch.multinomial(probs[i], 1, generator=generators[i])[0] for i in range(n)]
             )
-            proposal = torch.as_tensor(np.asarray(obs_np["exploit_action"]), dtype=torch.long)
-            teacher = proposal >= 0 if cfg.mode == "xgx" else torch.zeros(n, dtype=torch.bool)
-            executed = torch.where(teacher, proposal, sampled)
-            logp = torch.log(probs.clamp_min(1e-12))
-            te = time.perf_counter()
-            obs_np, reward, terminated, truncated, info = envs.step(executed.numpy())
-            env_seconds += time.perf_counter() - te
-            terminated_t = torch.as_tensor(terminated)
-            truncated_t = torch.as_tensor(truncated)
-            final_values = bootstrap.final_values(
-                policy, info, truncated, next_hidden, executed, POLICY_KEYS
-            )
-            storage.insert(
-                actions=executed,
-                logprobs=logp.gather(1, executed[:, None])[:, 0],
-                sampled_logprobs=logp.gather(1, sampled[:, None])[:, 0],
-                values=values,
-                rewards=torch.as_tensor(reward, dtype=torch.float32),
-                terminated=terminated_t,
-                truncated=truncated_t,
-                final_values=final_values,
-                teacher=teacher,
-                next_obs=policy_obs(obs_np),
-                next_hidden=next_hidden,
-            )
-            episodes += _finished_episodes(info)
-            hidden, start, prev = next_hidden, terminated_t | truncated_t, executed
-            steps = t + 1
+
+        t0 = time.perf_counter()
+        collector.times.reset()
+        policy.eval()
+        transitions = collector.collect(steps_u, generators, until=cut)
+        steps = len(transitions)
+        episodes = [e for step in transitions for e in _finished_episodes(step.info)]
         if stop and not group.active:  # the partial rollout is dropped: the checkpoint is
             envs.close()  # the state after the last whole update
             raise Interrupted(stop.signum, save(), f"{progress.frames} frames")
         group.mark_rollout_done(u)
-        rollout = storage if steps == t_max else storage.prefix(max(steps, 1))
-        with torch.no_grad():
-            _, last_values, _ = policy.forward_step(policy_obs(obs_np), hidden, start, prev)
-        rollout.values[-1] = last_values
+        rollout = collector.finish(steps)
         t1 = time.perf_counter()
         policy.train()
         stats = ppo_update(
@@ -313,8 +278,7 @@ def _train(
             torch.Generator().manual_seed(seed + u),
             group if group.active else None,
         )
-        rollout.after_update()
-        storage.step = 0  # a prefix view's after_update resets the view's counter, not this one
+        collector.after_update(rollout)
         t2 = time.perf_counter()
         if cfg.run.record_digests:
             digests.append(param_digest(policy))
@@ -331,7 +295,7 @@ def _train(
             "frames": progress.frames,
             "steps_per_s": counts[0] / max(t2 - t0, 1e-9),
             "rollout_seconds": t1 - t0,
-            "env_seconds": env_seconds,
+            **_part_seconds(collector.times, transitions, cfg.rollout.vector == "sync"),
             "learner_seconds": t2 - t1,
             "rollout_steps": steps,
             "actor_lr": optimizer.param_groups[0]["lr"],
@@ -379,6 +343,29 @@ def _train(
     run.write_json("summary.json", summary)
     group.barrier()
     return summary
+
+
+def _part_seconds(
+    times: RolloutTimes, transitions: list[Transition], in_process: bool
+) -> dict[str, float]:
+    """This process's rollout seconds by part (curve.csv): `env_seconds` (wall time in
+    `envs.step`), of which `sim_seconds` (ObjectNavEnv steps and resets: physics, rendering,
+    metrics) and `exploit_seconds` (the guided wrapper: switch and exploit module) are summed
+    over the environments (`xgx.train.timing`; in subprocesses they overlap) and, with in-process
+    envs, `vector_seconds` the rest (the vector env's batching and copies); `obs_seconds`
+    (numpy -> torch, `policy.prepare`, storage writes), `policy_seconds` (forward passes and
+    sampling), `teacher_seconds` (reading the proposals)."""
+    sim = sum(env_part_seconds(step.info, SIM_SECONDS) for step in transitions)
+    worker = sum(env_part_seconds(step.info, WORKER_SECONDS) for step in transitions)
+    return {
+        "env_seconds": times.env_s,
+        "sim_seconds": sim,
+        "exploit_seconds": worker - sim,
+        "vector_seconds": times.env_s - worker if in_process else float("nan"),
+        "obs_seconds": times.obs_s,
+        "policy_seconds": times.policy_s,
+        "teacher_seconds": times.teacher_s,
+    }
 
 
 def _finished_episodes(info: dict[str, Any]) -> list[dict[str, float]]:
