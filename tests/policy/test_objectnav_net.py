@@ -41,3 +41,58 @@ def test_preset_forward_pass(preset: str) -> None:
 def test_cpu_preset_is_small() -> None:
     params = sum(p.numel() for p in build_objectnav_policy(PRESETS["cpu"]()).parameters())
     assert params < 2_000_000
+
+
+def test_prepared_observations_give_the_same_bits() -> None:
+    """Rollouts store `policy.prepare(obs)` (the learner no longer resizes in every epoch): the
+    network's outputs and gradients on prepared and raw batches are identical."""
+    torch.manual_seed(0)
+    policy = build_objectnav_policy(PRESETS["cpu"]())
+    t, n = 3, 2
+    flat = batch(t * n, 128, 128)
+    raw = {k: v.reshape(t, n, *v.shape[1:]) for k, v in flat.items()}
+    prepared = {k: v.reshape(t, n, *v.shape[1:]) for k, v in policy.prepare(flat).items()}
+    assert prepared["image"].shape == (t, n, 4, 64, 64)
+    assert policy.prepare(policy.prepare(batch(1, 64, 64)))["image"].shape == (1, 4, 64, 64)
+    args = (policy.initial_hidden(n), torch.zeros(t, n, dtype=torch.bool), torch.zeros(t, n).long())
+    outs = []
+    for obs in (raw, prepared):
+        policy.zero_grad()
+        logp, entropy, values = policy.evaluate_actions(obs, *args, torch.ones(t, n).long())
+        (logp.sum() + values.sum()).backward()
+        outs.append([logp, values, *(p.grad.clone() for p in policy.parameters())])  # type: ignore[union-attr]
+    assert all(torch.equal(a, b) for a, b in zip(*outs, strict=True))
+
+
+def test_area_resize_by_an_integer_factor_is_interpolate() -> None:
+    from torch.nn import functional as F
+
+    from xgx.policy.objectnav_net import area_resize
+
+    x = torch.rand(3, 4, 128, 256) * 10
+    for hw in ((64, 128), (32, 64), (16, 32), (48, 96), (32, 128)):  # 2, 4, 8; 8/3, 4 x 2
+        assert torch.equal(area_resize(x, hw), F.interpolate(x, size=hw, mode="area"))
+    x = torch.rand(3, 4, 96, 96) * 10
+    assert torch.equal(area_resize(x, (32, 32)), F.interpolate(x, size=(32, 32), mode="area"))
+    assert area_resize(x, (96, 96)) is x
+
+
+@pytest.mark.parametrize("values", ["random", "ties"])
+def test_max_pool_gives_nn_max_pools_outputs_and_gradients(values: str) -> None:
+    from torch import nn
+
+    from xgx.policy.resnet import MaxPool2d
+
+    g = torch.Generator().manual_seed(0)
+    x = torch.randn(8, 16, 32, 31, generator=g)
+    if values == "ties":  # ReLU outputs: many equal zeros in one window
+        x = torch.randint(-2, 3, x.shape, generator=g).float().relu()
+    weight = torch.randn(8, 16, 16, 16, generator=g)
+    grads = []
+    for pool in (nn.MaxPool2d(3, 2, 1), MaxPool2d(3, 2, 1)):
+        xi = x.clone().requires_grad_()
+        y = pool(xi)
+        (y * weight).sum().backward()
+        grads.append((y.detach(), xi.grad))
+    assert torch.equal(grads[0][0], grads[1][0]) and torch.equal(grads[0][1], grads[1][1])
+    assert grads[1][1] is not None and grads[1][1].is_contiguous()

@@ -34,7 +34,11 @@ class GridEncoder(nn.Module):
         with torch.no_grad():
             self.feature_dim = int(self.cnn(torch.zeros(1, planes, view_size, view_size)).shape[1])
 
-    def forward(self, obs: dict[str, torch.Tensor]) -> torch.Tensor:
+    def prepare(self, obs: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+        """`planes`: the one-hot (B, V, V, 20) float planes, computed once per observation
+        (rollouts store them); a prepared batch is returned as is."""
+        if "planes" in obs:
+            return obs
         image = obs["image"].long()
         planes = torch.cat(
             [
@@ -44,4 +48,10 @@ class GridEncoder(nn.Module):
             ],
             dim=-1,
         )
-        return self.cnn(planes.permute(0, 3, 1, 2).float())
+        return {"planes": planes.float()}
+
+    def forward(self, obs: dict[str, torch.Tensor]) -> torch.Tensor:
+        """Raw `image` or `prepare`'s `planes` -> (B, feature_dim)."""
+        # the CNN sees the planes permuted (channels-last strides), as it always has: a
+        # contiguous copy takes another convolution path, equal only to float rounding
+        return self.cnn(self.prepare(obs)["planes"].permute(0, 3, 1, 2))

@@ -118,17 +118,45 @@ class ObjectNavEncoder(nn.Module):
         if self.cfg.use_depth:
             d = obs["depth"].permute(0, 3, 1, 2).contiguous().float() / self.cfg.max_depth_m
             x = torch.cat([x, d], dim=1)
-        if tuple(x.shape[-2:]) != self.cfg.image_hw:
-            x = F.interpolate(x, size=self.cfg.image_hw, mode="area")
-        return x
+        return area_resize(x, self.cfg.image_hw)
+
+    def prepare(self, obs: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+        """What the encoder computes from the sensors before its weights, once per observation
+        (rollouts store it, `RecurrentActorCritic.prepare`): `image` (B, C, h, w) float (see
+        `image`) and the goal, GPS and compass as they are. A prepared batch (it has `image`)
+        is returned as is."""
+        if "image" in obs:
+            return obs
+        return {"image": self.image(obs), **{k: obs[k] for k in ("objectgoal", "gps", "compass")}}
 
     def forward(self, obs: dict[str, torch.Tensor]) -> torch.Tensor:
-        visual = self.visual_fc(self.visual(self.image(obs)))
+        """Raw observations or `prepare`'s output -> (B, feature_dim)."""
+        obs = self.prepare(obs)
+        visual = self.visual_fc(self.visual(obs["image"]))
         goal = self.goal_embed(obs["objectgoal"].long().reshape(-1))
         gps = self.gps_fc(obs["gps"].float())
         heading = obs["compass"].float().reshape(-1, 1)
         compass = self.compass_fc(torch.cat([heading.cos(), heading.sin()], dim=-1))
         return torch.cat([visual, goal, gps, compass], dim=-1)
+
+
+def area_resize(x: torch.Tensor, hw: tuple[int, int]) -> torch.Tensor:
+    """`F.interpolate(x, hw, mode="area")` of a (B, C, H, W) batch. By a power-of-two factor k
+    (the cpu preset: 128 -> 64) it is computed as the sum of the k x k strided views in the
+    window's order divided by k^2 (exact): the same bits (a test checks them) at a quarter to a
+    half of the time."""
+    h, w = x.shape[-2:]
+    if (h, w) == tuple(hw):
+        return x
+    k = h // hw[0]
+    if h == k * hw[0] and w == k * hw[1] and k & (k - 1) == 0:
+        total = x[..., 0::k, 0::k]
+        for i in range(k):
+            for j in range(k):
+                if i or j:
+                    total = total + x[..., i::k, j::k]
+        return total / (k * k)
+    return F.interpolate(x, size=hw, mode="area")
 
 
 def build_objectnav_policy(cfg: PolicyConfig) -> RecurrentActorCritic:

@@ -9,7 +9,33 @@ final 3x3 compression convolution to about `2048` features. Input (B, C, H, W) f
 
 from __future__ import annotations
 
+import torch
 from torch import Tensor, nn
+from torch.nn import functional as F
+
+
+class MaxPool2d(nn.MaxPool2d):
+    """`nn.MaxPool2d` with the same outputs and gradients (ties included: a test checks the
+    bits), about twice as fast on CPU: the maxima are found by torch's channels-last kernel
+    (vectorised over channels) without gradient, and gathered from the input, so that autograd
+    only sees a gather from the contiguous input (no channels-last tensor reaches a conv's
+    backward: see `xgx.policy.objectnav_net`)."""
+
+    def forward(self, x: Tensor) -> Tensor:
+        if not x.is_cpu or x.dim() != 4:
+            return super().forward(x)
+        with torch.no_grad():
+            _, idx = F.max_pool2d(
+                x.contiguous(memory_format=torch.channels_last),
+                self.kernel_size,
+                self.stride,
+                self.padding,
+                self.dilation,
+                self.ceil_mode,
+                return_indices=True,
+            )
+        n, c, h, w = idx.shape
+        return x.flatten(2).gather(2, idx.contiguous().flatten(2)).view(n, c, h, w)
 
 
 def _norm(channels: int, groups: int) -> nn.GroupNorm:
@@ -98,7 +124,7 @@ class ResNetEncoder(nn.Module):
             nn.Conv2d(in_channels, base_planes, 7, 2, 3, bias=False),
             _norm(base_planes, groups),
             nn.ReLU(inplace=True),
-            nn.MaxPool2d(3, 2, 1),
+            MaxPool2d(3, 2, 1),
         )
         stages: list[nn.Module] = []
         inplanes = base_planes
