@@ -58,7 +58,9 @@ def test_exploit_false_in_any_spelling_turns_the_module_off() -> None:
 def test_unknown_option_is_refused_by_name_with_the_known_ones() -> None:
     with pytest.raises(OptionError, match=r"unknown option 'stop_measur'; known options: .*"):
         agent_options("exploit_lastmile", ["stop_measur=box"])
-    with pytest.raises(OptionError, match=r"'exploi'.*checkpoint, delta_m, deterministic, exploit"):
+    with pytest.raises(
+        OptionError, match=r"'exploi'.*checkpoint, delta_m, deterministic, device, exploit"
+    ):
         agent_options("policy", ["exploi=true"])
     with pytest.raises(OptionError, match="unknown option 'p_stopp'"):
         make_agent("random", None, p_stopp=0.1)

@@ -79,8 +79,8 @@ def test_committed_yaml_gives_the_old_effective_config(name: str) -> None:
     new = leaves(asdict(cfg))
     old = leaves(OLD_FLAT[name])
     assert {k: new[k] for k in old} == old
-    assert set(new) - set(old) == {"resume", "overwrite"}  # the only new settings
-    assert (new["resume"], new["overwrite"]) == (None, False)
+    assert set(new) - set(old) == {"resume", "overwrite", "device"}  # the only new settings
+    assert (new["resume"], new["overwrite"], new["device"]) == (None, False, "auto")
 
 
 def test_unknown_keys_and_literal_values_are_refused_by_name(tmp_path: Path) -> None:

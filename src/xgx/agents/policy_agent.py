@@ -23,6 +23,7 @@ from xgx.exploit.switch import SwitchConfig
 from xgx.policy.actor_critic import RecurrentActorCritic
 from xgx.policy.objectnav_net import PolicyConfig, build_objectnav_policy
 from xgx.utils.checkpoint import CheckpointError, read_checkpoint
+from xgx.utils.device import Device, resolve_device
 
 OBS_KEYS = ("rgb", "depth", "objectgoal", "gps", "compass")
 
@@ -40,8 +41,10 @@ def policy_config_from_dict(d: dict[str, Any]) -> PolicyConfig:
     return PolicyConfig(**values)
 
 
-def load_policy(path: str | Path) -> tuple[RecurrentActorCritic, PolicyConfig]:
-    """The policy of a checkpoint (IL or RL), in eval mode."""
+def load_policy(
+    path: str | Path, device: torch.device | str = "cpu"
+) -> tuple[RecurrentActorCritic, PolicyConfig]:
+    """The policy of a checkpoint (IL or RL, written on any device), on `device`, in eval mode."""
     state = read_checkpoint(Path(path), required={"model", "policy_config"})
     cfg = policy_config_from_dict(state["policy_config"])
     policy = build_objectnav_policy(cfg)
@@ -50,7 +53,7 @@ def load_policy(path: str | Path) -> tuple[RecurrentActorCritic, PolicyConfig]:
     except RuntimeError as exc:
         first = str(exc).splitlines()[0]
         raise CheckpointError(f"checkpoint {path} does not fit its policy config: {first}") from exc
-    policy.eval()
+    policy.to(device).eval()
     return policy, cfg
 
 
@@ -88,20 +91,23 @@ class PolicyExplorer:
         self.reset()
 
     def reset(self) -> None:
+        device = self.policy.device
         self.hidden = self.policy.initial_hidden(1)
-        self.prev_action = torch.zeros(1, dtype=torch.long)
-        self.start = torch.ones(1, dtype=torch.bool)
+        self.prev_action = torch.zeros(1, dtype=torch.long, device=device)
+        self.start = torch.ones(1, dtype=torch.bool, device=device)
         self.last_probs: np.ndarray | None = None
 
     @torch.no_grad()
     def act(self, obs: dict[str, Any]) -> int:
+        device = self.policy.device
+        batch = {k: v.to(device) for k, v in obs_to_batch(obs).items()}
         logits, _, self.hidden = self.policy.forward_step(
-            obs_to_batch(obs), self.hidden, self.start, self.prev_action
+            batch, self.hidden, self.start, self.prev_action
         )
         if not self.allow_stop:  # STOP is the exploit module's alone
             logits = logits.clone()
             logits[0, 0] = -torch.inf
-        probs = torch.softmax(logits[0], -1)
+        probs = torch.softmax(logits[0], -1).cpu()  # sampled on the CPU, whatever the device
         self.last_probs = probs.numpy()
         if self.deterministic:
             action = int(probs.argmax())
@@ -112,8 +118,9 @@ class PolicyExplorer:
 
     def observe(self, action: int) -> None:
         """The action executed this step (the exploit module's on its steps)."""
-        self.prev_action = torch.tensor([int(action)])
-        self.start = torch.zeros(1, dtype=torch.bool)
+        device = self.policy.device
+        self.prev_action = torch.tensor([int(action)], device=device)
+        self.start = torch.zeros(1, dtype=torch.bool, device=device)
 
 
 def policy_agent(
@@ -130,6 +137,7 @@ def policy_agent(
     threshold: float = 0.5,
     min_component_pixels: int = 0,
     exploit_rules: ExploitRules = "default",
+    device: Device = "cpu",
 ) -> PolicyExplorer | CompositeAgent:
     """`--agent policy`: options `checkpoint` (path), `exploit` (decomposition at inference),
     `deterministic` (argmax), `seed` (sampling), `delta_m` (the switch distance),
@@ -139,12 +147,13 @@ def policy_agent(
     `segmenter` (with `exploit`: the switch and the exploit module see the goal through this
     learned segmenter checkpoint, or an external `module:factory`, instead of the simulator's
     labels; `threshold` and `min_component_pixels` as `xgx segmenter eval`), `exploit_rules`
-    ('default' or 'paper': `xgx.exploit.module.exploit_config`)."""
+    ('default' or 'paper': `xgx.exploit.module.exploit_config`), `device` (where the policy
+    runs: cpu, cuda or auto; `xgx eval --device` sets it; a policy passed in stays where it is)."""
     if policy is None:  # the `xgx eval` path; a trainer passing its policy keeps its threads
         torch.set_num_threads(int(threads))
         if checkpoint is None:
             raise ValueError("--agent policy needs --agent-option checkpoint=PATH")
-        policy, _ = load_policy(checkpoint)
+        policy, _ = load_policy(checkpoint, resolve_device(device))
     explorer = PolicyExplorer(
         policy, deterministic=deterministic, seed=seed, allow_stop=explorer_stop or not exploit
     )

@@ -2,7 +2,8 @@
 and the preemption of stragglers (Wijmans et al. 2020).
 
 Processes are launched by `torchrun --nproc_per_node K` (which sets RANK, WORLD_SIZE, MASTER_ADDR
-and MASTER_PORT); `Distributed.from_env()` joins the group (gloo on CPU, nccl with CUDA) or, with
+and MASTER_PORT); `Distributed.from_env(device)` joins the group (gloo for a CPU learner, nccl for
+one on CUDA: the device of `--device`, each process on its LOCAL_RANK's GPU) or, with
 no such variables, returns a one-process group whose operations are no-ops, so the same command
 runs with K = 1. Each process collects its own rollouts; after every backward pass gradients are
 all-reduced and averaged, so all processes apply identical updates and keep identical weights.
@@ -18,7 +19,7 @@ from __future__ import annotations
 
 import datetime
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import torch
@@ -33,19 +34,37 @@ class Distributed:
     rank: int = 0
     world_size: int = 1
     store: Any = None
+    device: torch.device = field(default_factory=lambda: torch.device("cpu"))
+    """where the learner's tensors are (nccl's collectives take CUDA tensors only)"""
 
     @classmethod
-    def from_env(cls, backend: str | None = None, timeout_s: float = 600.0) -> Distributed:
-        """Join the group described by torchrun's variables, or the one-process group."""
+    def from_env(
+        cls,
+        device: torch.device | str = "cpu",
+        backend: str | None = None,
+        timeout_s: float = 600.0,
+    ) -> Distributed:
+        """Join the group described by torchrun's variables, or the one-process group; the
+        backend follows `device`: nccl for CUDA, gloo for the CPU."""
+        device = torch.device(device)
         if "RANK" not in os.environ or int(os.environ.get("WORLD_SIZE", "1")) <= 1:
-            return cls()
+            return cls(device=device)
         if not dist.is_initialized():
+            if device.type == "cuda":
+                local = int(os.environ.get("LOCAL_WORLD_SIZE", os.environ["WORLD_SIZE"]))
+                if local > torch.cuda.device_count():
+                    raise ValueError(
+                        f"--device cuda: {local} processes on this node but "
+                        f"{torch.cuda.device_count()} GPU(s); nccl needs one GPU per process "
+                        "(fewer --nproc_per_node, or --device cpu)"
+                    )
+                torch.cuda.set_device(device)
             dist.init_process_group(
-                backend or ("nccl" if torch.cuda.is_available() else "gloo"),
+                backend or ("nccl" if device.type == "cuda" else "gloo"),
                 timeout=datetime.timedelta(seconds=timeout_s),
             )
         store = dist.distributed_c10d._get_default_store()
-        return cls(dist.get_rank(), dist.get_world_size(), store)
+        return cls(dist.get_rank(), dist.get_world_size(), store, device)
 
     @property
     def active(self) -> bool:
@@ -81,7 +100,8 @@ class Distributed:
         """Mean and (unbiased) standard deviation of `x` over all processes' elements."""
         if not self.active:
             return x.mean(), x.std()
-        moments = torch.stack([x.sum(), (x * x).sum(), torch.tensor(float(x.numel()))]).double()
+        count = torch.tensor(float(x.numel()), device=x.device)
+        moments = torch.stack([x.sum(), (x * x).sum(), count]).double()
         dist.all_reduce(moments)
         total, squares, n = moments.unbind()
         mean = total / n
@@ -92,7 +112,7 @@ class Distributed:
         """Element-wise sum over processes (episode counts, steps...)."""
         if not self.active:
             return list(values)
-        t = torch.tensor(values, dtype=torch.float64)
+        t = torch.tensor(values, dtype=torch.float64, device=self.device)
         dist.all_reduce(t)
         return t.tolist()
 

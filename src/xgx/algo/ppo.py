@@ -177,7 +177,8 @@ def ppo_update(
     count = 0
     grad_norms: list[float] = []
     for _ in range(cfg.epochs):
-        for idx in storage.env_minibatches(cfg.num_minibatches, generator):
+        for idx_cpu in storage.env_minibatches(cfg.num_minibatches, generator):
+            idx = idx_cpu.to(storage.actions.device)
             new_logprobs, entropy, new_values = policy.evaluate_actions(
                 {k: v[:-1, idx] for k, v in storage.obs.items()},
                 storage.hidden[0, idx],

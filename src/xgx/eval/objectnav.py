@@ -49,6 +49,7 @@ from xgx.eval import failures
 from xgx.eval.trace import Tracer, episode_facts
 from xgx.task import metrics
 from xgx.utils.checkpoint import fixed_on_resume
+from xgx.utils.device import Device, resolve_device
 from xgx.utils.hashing import file_sha256
 from xgx.utils.procs import Interrupted, StopFlag, child_init, stop_on_signals
 from xgx.utils.runlog import ProgressLine
@@ -102,6 +103,9 @@ class EvalConfig:
     jobs: int = 1
     """worker processes, each evaluating a contiguous block of the episodes (see the module
     docstring for agents that carry a random stream across episodes)"""
+    device: Device = "auto"
+    """where an agent's network runs (`--agent policy`): auto (cuda if torch sees a GPU), cpu
+    or cuda; recorded in the agent options as the device it resolved to"""
 
 
 UNIT_INTERVAL = ("spl", "soft_spl", "coverage", "scov")
@@ -212,6 +216,8 @@ def main(argv: list[str]) -> int:
     ds.check_starts(episodes, dataset_path)  # every start of the file, not only the first N
     if "seed" in inspect.signature(factory(cfg.agent)).parameters and "seed" not in options:
         options["seed"] = cfg.seed
+    if "device" in inspect.signature(factory(cfg.agent)).parameters and "device" not in options:
+        options["device"] = resolve_device(cfg.device).type
     env, agent = make_env_and_agent(cfg, options, dataset_path, episodes)
     n = len(env.episodes) if cfg.episodes is None else min(cfg.episodes, len(env.episodes))
     stamp = time.strftime("%Y%m%d-%H%M%S")

@@ -49,6 +49,7 @@ from xgx.train.il_config import (
     validate,
 )
 from xgx.utils.checkpoint import CheckpointError, checkpoint_state, fixed_on_resume, set_rng_state
+from xgx.utils.device import resolve_device
 from xgx.utils.procs import Interrupted, StopFlag, stop_on_signals
 from xgx.utils.runlog import ProgressLine, log_row
 from xgx.utils.runs import RunDir
@@ -57,13 +58,20 @@ from xgx.utils.runs import RunDir
 
 
 def batch(
-    demos: Demos, layout: StreamLayout, weights: np.ndarray, prev: np.ndarray, chunk: int, t: int
+    demos: Demos,
+    layout: StreamLayout,
+    weights: np.ndarray,
+    prev: np.ndarray,
+    chunk: int,
+    t: int,
+    device: torch.device | str = "cpu",
 ) -> dict[str, torch.Tensor]:
-    """Tensors of chunk `chunk` (T = t steps) of the layout: obs (T, N, ...), actions, ..."""
+    """Tensors of chunk `chunk` (T = t steps) of the layout on `device`: obs (T, N, ...),
+    actions, ..."""
     rows = slice(chunk * t, (chunk + 1) * t)
     idx = layout.step[rows]
     valid = layout.valid[rows]
-    return {
+    tensors = {
         "rgb": torch.from_numpy(demos.rgb[idx]),
         "depth": torch.from_numpy(demos.depth[idx].astype(np.float32)),
         "gps": torch.from_numpy(demos.gps[idx]),
@@ -74,6 +82,7 @@ def batch(
         "episode_start": torch.from_numpy(layout.episode_start[rows]),
         "weights": torch.from_numpy(np.where(valid, weights[idx], 0.0).astype(np.float32)),
     }
+    return {k: v.to(device) for k, v in tensors.items()}
 
 
 OBS = ("rgb", "depth", "gps", "compass", "objectgoal")
@@ -106,7 +115,7 @@ def held_out_stats(
     hidden = policy.initial_hidden(cfg.num_streams)
     loss_sum = weight_sum = right = real = right_inflection = inflection = 0.0
     for c in range(layout.num_chunks // cfg.chunk_len):
-        b = batch(demos, layout, weights, prev, c, cfg.chunk_len)
+        b = batch(demos, layout, weights, prev, c, cfg.chunk_len, policy.device)
         logits, _, hidden = policy.forward_sequence(
             {k: b[k] for k in OBS}, hidden, b["episode_start"], b["prev_actions"]
         )
@@ -185,16 +194,17 @@ def train(cfg: ILConfig) -> dict[str, Any]:
     """Train (or resume) the run `cfg` describes; returns its summary. Raises `Interrupted`
     after saving when SIGINT/SIGTERM stop it."""
     validate(cfg)
+    device = resolve_device(cfg.device)
     torch.set_num_threads(cfg.threads)
     with RunDir.open(cfg.run_dir, cfg.resume, cfg.overwrite) as run, stop_on_signals() as stop:
-        return _train(cfg, run, stop)
+        return _train(cfg, run, stop, device)
 
 
-def _train(cfg: ILConfig, run: RunDir, stop: StopFlag) -> dict[str, Any]:
+def _train(cfg: ILConfig, run: RunDir, stop: StopFlag, device: torch.device) -> dict[str, Any]:
     run_dir = run.path
     pcfg = policy_config(cfg)
     torch.manual_seed(cfg.seed)  # before building: the initial weights come from the seed
-    policy = build_objectnav_policy(pcfg)
+    policy = build_objectnav_policy(pcfg).to(device)
     optimizer = torch.optim.Adam(policy.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     state = State()
     curve: list[dict[str, float]] = []
@@ -207,7 +217,7 @@ def _train(cfg: ILConfig, run: RunDir, stop: StopFlag) -> dict[str, Any]:
         optimizer.load_state_dict(ckpt["optimizer"])
         state = State(**ckpt["state"])
         curve = ckpt["curve"]
-        hidden = ckpt["hidden"]
+        hidden = ckpt["hidden"].to(device)
         set_rng_state(ckpt["rng"])
     run.write_config(asdict(cfg))
 
@@ -255,7 +265,7 @@ def _train(cfg: ILConfig, run: RunDir, stop: StopFlag) -> dict[str, Any]:
             state.chunk = 0
             layout = layout_of(state.epoch)
             hidden = policy.initial_hidden(cfg.num_streams)
-        b = batch(demos, layout, weights, prev, state.chunk, cfg.chunk_len)
+        b = batch(demos, layout, weights, prev, state.chunk, cfg.chunk_len, device)
         for group in optimizer.param_groups:
             group["lr"] = lr_at(state.update, total_updates, cfg)
         logits, _, hidden = policy.forward_sequence(
@@ -304,6 +314,7 @@ def _train(cfg: ILConfig, run: RunDir, stop: StopFlag) -> dict[str, Any]:
         **info,
         "policy_config": asdict(pcfg),
         "parameters": sum(p.numel() for p in policy.parameters()),
+        "device": str(device),
     }
     run.write_json("summary.json", summary)
     return summary

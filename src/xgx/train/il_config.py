@@ -7,6 +7,7 @@ from typing import Literal
 
 from xgx.policy.objectnav_net import PRESETS, PolicyConfig
 from xgx.utils.config import ResumeArg, check_literals, require_fraction, require_positive
+from xgx.utils.device import Device
 
 CHECKPOINT_KIND = "xgx-il"
 REQUIRED_KEYS = frozenset({"kind", "model", "optimizer", "state", "il_config"})
@@ -64,6 +65,8 @@ class ILConfig:
     seed: int = 0
     threads: int = 2
     """torch CPU threads"""
+    device: Device = "auto"
+    """policy and learner: auto (cuda if torch sees a GPU), cpu or cuda"""
     resume: ResumeArg = None
     """continue from run_dir/latest.pt (plain --resume) or from the checkpoint given"""
     overwrite: bool = False

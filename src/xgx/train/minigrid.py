@@ -46,6 +46,7 @@ from xgx.utils.checkpoint import (
     set_rng_state,
 )
 from xgx.utils.config import check_literals, require_positive
+from xgx.utils.device import Device, resolve_device
 from xgx.utils.procs import Interrupted, StopFlag
 from xgx.utils.runlog import log_row
 from xgx.utils.runs import RunDir
@@ -115,6 +116,9 @@ class RunConfig:
     """Finished episodes averaged in the training-return curve."""
     torch_threads: int = 1
     """Torch intra-op threads (1 is fastest for these tiny models)."""
+    device: Device = "cpu"
+    """Policy and learner: cpu (the default: these models are too small to gain from a GPU),
+    cuda, or auto (cuda if torch sees a GPU)."""
     tensorboard: bool = True
     """Write TensorBoard events."""
 
@@ -222,21 +226,26 @@ def train_run(
     when the caller already holds the folder's lock (`xgx minigrid` locks all its runs). A set
     `stop` flag ends the run after the current update with a checkpoint (`Interrupted`)."""
     validate(cfg)
+    device = resolve_device(cfg.device)
     torch.set_num_threads(cfg.torch_threads)
     run = RunDir.open(run_dir, resume, overwrite, locked_by_caller=not lock)
     try:
-        return _train_run(cfg, run, progress, stop if stop is not None else StopFlag())
+        return _train_run(cfg, run, progress, stop if stop is not None else StopFlag(), device)
     finally:
         run.close()
 
 
 def _train_run(
-    cfg: RunConfig, run: RunDir, progress: Callable[[int], None] | None, stop: StopFlag
+    cfg: RunConfig,
+    run: RunDir,
+    progress: Callable[[int], None] | None,
+    stop: StopFlag,
+    device: torch.device,
 ) -> dict[str, Any]:
     set_seed(cfg.seed)
     envs = make_vector_env(cfg.env, cfg.num_envs, cfg.full_action_space)
     num_actions = int(envs.single_action_space.n)  # type: ignore[attr-defined]
-    policy = build_policy(cfg, num_actions)
+    policy = build_policy(cfg, num_actions).to(device)
     optimizer = torch.optim.Adam(policy.parameters(), lr=cfg.ppo.lr, eps=cfg.ppo.adam_eps)
 
     update, frames = 0, 0
@@ -256,7 +265,7 @@ def _train_run(
     env_seed = cfg.seed * 100_003 + update * 1_009
     obs_np, _ = envs.reset(seed=[env_seed + i for i in range(cfg.num_envs)])
     teacher = planner_proposals if cfg.algo == "xgx" else None
-    collector = Collector.start(envs, obs_np, policy, cfg.num_steps, teacher=teacher)
+    collector = Collector.start(envs, obs_np, policy, cfg.num_steps, teacher=teacher, device=device)
     writer = run.tensorboard(frames if path is not None else None) if cfg.tensorboard else None
     ep_return = np.zeros(cfg.num_envs)
     learner_seconds = 0.0
@@ -353,9 +362,10 @@ def evaluate(
     quota = [episodes // num_envs + (i < episodes % num_envs) for i in range(num_envs)]
     envs = make_vector_env(cfg.env, num_envs, cfg.full_action_space)
     obs_np, _ = envs.reset(seed=[cfg.seed * 7919 + seed_offset + i for i in range(num_envs)])
+    device = policy.device
     hidden = policy.initial_hidden(num_envs)
-    start = torch.ones(num_envs, dtype=torch.bool)
-    prev = torch.zeros(num_envs, dtype=torch.long)
+    start = torch.ones(num_envs, dtype=torch.bool, device=device)
+    prev = torch.zeros(num_envs, dtype=torch.long, device=device)
     ep_return, ep_len, ep_teacher = np.zeros(num_envs), np.zeros(num_envs), np.zeros(num_envs)
     returns: list[float] = []
     lengths: list[float] = []
@@ -363,8 +373,10 @@ def evaluate(
     done_count = [0] * num_envs
     generator = torch.Generator().manual_seed(cfg.seed + seed_offset)
     while sum(done_count) < episodes:
-        logits, _, hidden = policy.forward_step(obs_to_tensor(obs_np), hidden, start, prev)
-        sampled = torch.multinomial(torch.softmax(logits, -1), 1, generator=generator).squeeze(-1)
+        obs = {k: v.to(device) for k, v in obs_to_tensor(obs_np).items()}
+        logits, _, hidden = policy.forward_step(obs, hidden, start, prev)
+        probs = torch.softmax(logits, -1).cpu()  # sampled on the CPU, whatever the device
+        sampled = torch.multinomial(probs, 1, generator=generator).squeeze(-1)
         proposal = planner_proposals(obs_np) if use_exploit else no_teacher(num_envs)
         executed = torch.where(proposal.mask, proposal.actions, sampled)
         obs_np, reward, terminated, truncated, _ = envs.step(executed.numpy())
@@ -379,8 +391,8 @@ def evaluate(
                 teacher_frac.append(float(ep_teacher[i] / ep_len[i]))
                 done_count[i] += 1
             ep_return[i] = ep_len[i] = ep_teacher[i] = 0.0
-        start = torch.as_tensor(done)
-        prev = executed
+        start = torch.as_tensor(done).to(device)
+        prev = executed.to(device)
     envs.close()
     r = np.array(returns)
     return {

@@ -28,6 +28,7 @@ from xgx.envs.minigrid import resolve_env_id
 from xgx.train.minigrid import Algo, RunConfig, run_name, train_run, validate
 from xgx.utils.checkpoint import CheckpointError
 from xgx.utils.config import RESUME_LATEST, ResumeArg, require_positive
+from xgx.utils.device import Device, resolve_device
 from xgx.utils.procs import Interrupted, StopFlag, child_init, stop_on_signals
 from xgx.utils.runs import RunDir, write_json
 
@@ -52,6 +53,8 @@ class MiniGridCommand:
     """Empty existing run folders instead of refusing to start."""
     jobs: int = 1
     """Runs trained in parallel processes."""
+    device: Device = "cpu"
+    """Policy and learner of every run: cpu, cuda or auto (cuda if torch sees a GPU)."""
     run: RunConfig = field(default_factory=RunConfig)
     """Options shared by every run (env, algo, seed and frames above take precedence)."""
 
@@ -60,8 +63,13 @@ def main(argv: list[str]) -> int:
     cmd = tyro.cli(MiniGridCommand, args=argv)
     require_positive(cmd, ("frames", "jobs"))
     resolve_env_id(cmd.env)
+    resolve_device(cmd.device)  # refused here, in one line, before any folder is claimed
     runs = [
-        validate(replace(cmd.run, env=cmd.env, algo=algo, seed=seed, frames=cmd.frames))
+        validate(
+            replace(
+                cmd.run, env=cmd.env, algo=algo, seed=seed, frames=cmd.frames, device=cmd.device
+            )
+        )
         for algo in cmd.algo
         for seed in cmd.seeds
     ]

@@ -70,6 +70,7 @@ from xgx.train.rl_config import (
 from xgx.train.rl_start import Progress, on_every_rank, open_run
 from xgx.train.timing import SIM_SECONDS, WORKER_SECONDS, env_part_seconds
 from xgx.utils.checkpoint import CheckpointError, checkpoint_state, set_rng_state
+from xgx.utils.device import resolve_device
 from xgx.utils.procs import Interrupted, StopFlag, child_init, stop_on_signals
 from xgx.utils.runlog import ProgressLine, log_row
 from xgx.utils.runs import RunDir
@@ -194,10 +195,12 @@ def train(cfg: TrainConfig) -> dict[str, Any]:
     """Train (or resume) the run `cfg` describes; returns its summary. Raises `Interrupted`
     after saving when SIGINT/SIGTERM stop it."""
     validate(cfg)
-    group = Distributed.from_env()
+    device = resolve_device(cfg.run.device)
+    group = Distributed.from_env(device)
     torch.set_num_threads(cfg.run.threads)
     torch.manual_seed(cfg.run.seed)
     run, policy, pcfg, state = on_every_rank(group, lambda: open_run(cfg, group))
+    policy.to(device)
     try:
         with stop_on_signals() as stop:
             return _train(cfg, group, run, policy, pcfg, state, stop)
@@ -232,7 +235,7 @@ def _train(
     obs_np, _ = envs.reset(seed=[seed * 100_003 + progress.update * 7919 + i for i in env_ids])
     n, t_max = cfg.rollout.num_envs, cfg.rollout.rollout_steps
     teacher = wrapper_proposals if cfg.mode == "xgx" else None
-    collector = Collector.start(envs, obs_np, policy, t_max, POLICY_KEYS, teacher)
+    collector = Collector.start(envs, obs_np, policy, t_max, POLICY_KEYS, teacher, policy.device)
     frames_per_step = n * group.world_size
     total = cfg.schedule.total_frames
     writer = run.tensorboard(purge_step=progress.frames if state is not None else None)
@@ -337,6 +340,7 @@ def _train(
         "seconds": progress.seconds,
         "steps_per_s": progress.frames / max(progress.seconds, 1e-9),
         "world_size": group.world_size,
+        "device": str(policy.device),
         "num_envs_per_process": n,
         "vector": cfg.rollout.vector,
         "final": curve[-1] if curve else {},

@@ -35,6 +35,7 @@ from xgx.utils.config import (
     require_positive,
     split_config_flag,
 )
+from xgx.utils.device import Device
 
 CHECKPOINT_KIND = "xgx-rl"
 
@@ -135,6 +136,8 @@ class RunOptions:
     """seeds the environments, the action sampling and the minibatches"""
     threads: int = 1
     """torch threads per process"""
+    device: Device = "auto"
+    """policy and learner: auto (cuda if torch sees a GPU), cpu or cuda (envs stay on the CPU)"""
     record_digests: bool = False
     """write a hash of the parameters after every update (multi-process tests)"""
     progress: bool = True

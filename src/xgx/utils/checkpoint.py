@@ -8,6 +8,7 @@ leaves the previous checkpoint intact: a resumed run loses at most one checkpoin
 
 from __future__ import annotations
 
+import copy
 import os
 import random
 import re
@@ -116,18 +117,43 @@ def checkpoint_state(
     frames: int,
     **extra: Any,
 ) -> dict[str, Any]:
-    """The keys every trainer's checkpoint holds, plus its own `extra` ones."""
-    return {
-        "kind": kind,
-        "version": version,
-        "config": config,
-        "model": model.state_dict(),
-        "optimizer": optimizer.state_dict(),
-        "step": step,
-        "frames": frames,
-        "rng": rng_state(),
-        **extra,
-    }
+    """The keys every trainer's checkpoint holds, plus its own `extra` ones; tensors on the CPU
+    whatever the device they were trained on (optimiser state included: `load_state_dict`
+    moves it to its parameters' device)."""
+    return on_cpu(
+        {
+            "kind": kind,
+            "version": version,
+            "config": config,
+            "model": model.state_dict(),
+            "optimizer": optimizer.state_dict(),
+            "step": step,
+            "frames": frames,
+            "rng": rng_state(),
+            **extra,
+        }
+    )
+
+
+def on_cpu(obj: Any) -> Any:
+    """`obj` with every tensor in it (through dicts, lists and tuples) on the CPU. What holds no
+    other device's tensor is returned as it is (a CPU run's checkpoint is unchanged); a copied
+    dict keeps its type and attributes (a state dict's `_metadata`)."""
+    if isinstance(obj, torch.Tensor):
+        return obj.cpu()
+    if isinstance(obj, dict):
+        items = {k: on_cpu(v) for k, v in obj.items()}
+        if all(items[k] is v for k, v in obj.items()):
+            return obj
+        out = copy.copy(obj)
+        out.update(items)
+        return out
+    if isinstance(obj, list | tuple) and not hasattr(obj, "_fields"):
+        values = [on_cpu(v) for v in obj]
+        if all(a is b for a, b in zip(values, obj, strict=True)):
+            return obj
+        return type(obj)(values)
+    return obj
 
 
 def fixed_on_resume(
