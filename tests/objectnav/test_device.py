@@ -198,7 +198,7 @@ def test_minigrid_on_cuda_and_the_loop_against_the_cpu(tmp_path: Path) -> None:
         obs, _ = envs.reset(seed=[0, 1, 2, 3])
         torch.manual_seed(0)
         policy = build_policy(cfg, 3).to(device)
-        collector = Collector.start(envs, obs, policy, 16, teacher=planner_proposals, device=device)
+        collector = Collector.start(envs, obs, policy, 16, teacher=planner_proposals)
         gens = [torch.Generator().manual_seed(i) for i in range(4)]
         collector.collect(16, gens)
         batch = collector.finish(16)

@@ -137,12 +137,12 @@ class Collector:
         num_steps: int,
         keys: Sequence[str] | None = None,
         teacher: Teacher | None = None,
-        device: torch.device | str = "cpu",
     ) -> Collector:
-        """Storage for `num_steps` steps on `device` (the policy's), starting from the
-        observation of a fresh reset; `keys` defaults to all of the observation's."""
+        """Storage for `num_steps` steps on the policy's device, starting from the observation
+        of a fresh reset; `keys` defaults to all of the observation's."""
         names = tuple(keys) if keys is not None else tuple(first_obs)
-        obs = to_policy(policy, first_obs, names, torch.device(device))
+        device = policy.device
+        obs = to_policy(policy, first_obs, names, device)
         n = len(next(iter(obs.values())))
         storage = RolloutStorage.allocate(
             num_steps, n, obs, (policy.num_layers, policy.hidden_size), device

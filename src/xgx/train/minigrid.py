@@ -265,7 +265,7 @@ def _train_run(
     env_seed = cfg.seed * 100_003 + update * 1_009
     obs_np, _ = envs.reset(seed=[env_seed + i for i in range(cfg.num_envs)])
     teacher = planner_proposals if cfg.algo == "xgx" else None
-    collector = Collector.start(envs, obs_np, policy, cfg.num_steps, teacher=teacher, device=device)
+    collector = Collector.start(envs, obs_np, policy, cfg.num_steps, teacher=teacher)
     writer = run.tensorboard(frames if path is not None else None) if cfg.tensorboard else None
     ep_return = np.zeros(cfg.num_envs)
     learner_seconds = 0.0

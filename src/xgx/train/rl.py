@@ -235,7 +235,7 @@ def _train(
     obs_np, _ = envs.reset(seed=[seed * 100_003 + progress.update * 7919 + i for i in env_ids])
     n, t_max = cfg.rollout.num_envs, cfg.rollout.rollout_steps
     teacher = wrapper_proposals if cfg.mode == "xgx" else None
-    collector = Collector.start(envs, obs_np, policy, t_max, POLICY_KEYS, teacher, policy.device)
+    collector = Collector.start(envs, obs_np, policy, t_max, POLICY_KEYS, teacher)
     frames_per_step = n * group.world_size
     total = cfg.schedule.total_frames
     writer = run.tensorboard(purge_step=progress.frames if state is not None else None)
