@@ -108,3 +108,34 @@ def test_workers_stop_with_the_parent(small_dataset: str, tmp_path: Path, how: s
     finally:
         proc.kill()
         proc.wait()
+
+
+def test_a_sampling_agent_gives_the_same_records_with_jobs_2(
+    small_dataset: str, tmp_path: Path
+) -> None:
+    """`--agent random` samples every action: each episode draws from its own stream
+    (`seed_episode`), so the second block's records do not depend on the first block's."""
+    args = ["--agent", "random", "--agent-option", "p_stop=0.05", "--dataset", small_dataset]
+    args += ["--camera", "32x32", "--episodes", "4", "--no-progress"]
+    one, two = tmp_path / "one", tmp_path / "two"
+    assert objectnav.main([*args, "--out-dir", str(one)]) == 0
+    assert objectnav.main([*args, "--out-dir", str(two), "--jobs", "2"]) == 0
+    records = (two / "episodes.jsonl").read_text().splitlines()
+    assert records == (one / "episodes.jsonl").read_text().splitlines()
+    steps = [json.loads(r)["num_steps"] for r in records]
+    assert len(set(steps)) > 1  # the agent really sampled: the episodes differ
+
+
+def test_episode_streams_depend_on_seed_and_index_only() -> None:
+    from xgx.agents.registry import RandomAgent
+    from xgx.utils.seeding import episode_seed
+
+    assert episode_seed(0, 3) == episode_seed(0, 3)
+    assert len({episode_seed(s, k) for s in range(3) for k in range(50)}) == 150
+    a, b = RandomAgent(None, seed=7), RandomAgent(None, seed=7)
+    a.seed_episode(0)
+    first = [a.act({}) for _ in range(20)]  # episode 0 consumes draws from a's stream
+    a.seed_episode(5)
+    b.seed_episode(5)
+    assert [a.act({}) for _ in range(30)] == [b.act({}) for _ in range(30)]
+    assert first != [b.act({}) for _ in range(20)]

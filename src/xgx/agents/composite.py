@@ -128,6 +128,12 @@ class CompositeAgent:
         self._episode_reasons: Counter[str] = Counter()
         self._last_action: int | None = None
 
+    def seed_episode(self, episode_index: int) -> None:
+        """Give the explorer, if it samples, episode `episode_index`'s random stream."""
+        seed_episode = getattr(self.explorer, "seed_episode", None)
+        if seed_episode is not None:
+            seed_episode(episode_index)
+
     def reset(self) -> None:
         self.explorer.reset()
         self.switch.reset()

@@ -24,6 +24,7 @@ from xgx.policy.actor_critic import RecurrentActorCritic
 from xgx.policy.objectnav_net import PolicyConfig, build_objectnav_policy
 from xgx.utils.checkpoint import CheckpointError, read_checkpoint
 from xgx.utils.device import Device, resolve_device
+from xgx.utils.seeding import episode_seed
 
 OBS_KEYS = ("rgb", "depth", "objectgoal", "gps", "compass")
 
@@ -87,8 +88,13 @@ class PolicyExplorer:
         self.policy = policy
         self.deterministic = deterministic
         self.allow_stop = allow_stop
+        self.seed = seed
         self.generator = torch.Generator().manual_seed(seed)
         self.reset()
+
+    def seed_episode(self, episode_index: int) -> None:
+        """Sample episode `episode_index` from its own stream (`xgx.utils.seeding`)."""
+        self.generator.manual_seed(episode_seed(self.seed, episode_index))
 
     def reset(self) -> None:
         device = self.policy.device

@@ -19,6 +19,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from xgx.utils.options import option_types, split_items, typed_options
+from xgx.utils.seeding import episode_seed
 
 
 class Agent(Protocol):
@@ -42,8 +43,13 @@ class RandomAgent:
     """Uniform over move/turn/look actions, STOP with probability `p_stop` (a floor baseline)."""
 
     def __init__(self, env: Any, seed: int = 0, p_stop: float = 0.01) -> None:
+        self.seed = seed
         self.rng = np.random.default_rng(seed)
         self.p_stop = float(p_stop)
+
+    def seed_episode(self, episode_index: int) -> None:
+        """Draw episode `episode_index` from its own stream (`xgx.utils.seeding`)."""
+        self.rng = np.random.default_rng(episode_seed(self.seed, episode_index))
 
     def reset(self) -> None:
         pass

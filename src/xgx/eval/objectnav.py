@@ -15,11 +15,11 @@ evaluation out of it. `--json` prints the summary.
 process with its own environment, renderer and agent (one rasteriser and one torch thread each:
 `LP_NUM_THREADS=1`, `OMP_NUM_THREADS=1`; workers die with the parent and leave Ctrl-C to it).
 Records are appended as they arrive and `episodes.jsonl` is rewritten in episode order at the
-end. An episode's record does not depend on the process that ran it, so per-episode records
-equal `--jobs 1`'s (tests/objectnav/test_eval_jobs.py), except for an agent that carries a
-random stream from one episode to the next (`--agent policy` samples its actions with one
-generator seeded once): each block's agent starts the stream from the seed, so the first block
-equals `--jobs 1` and the others are other samples of the same evaluation.
+end. An episode's record does not depend on the process that ran it, nor on the episodes run
+before it: an agent that samples (`--agent policy`, `random`) has `seed_episode(index)`, called
+before each episode, which gives episode k a random stream of its own (`xgx.utils.seeding`). So
+per-episode records equal `--jobs 1`'s, and a `--resume`d run's equal an uninterrupted one's
+(tests/objectnav/test_eval_jobs.py).
 """
 
 from __future__ import annotations
@@ -126,6 +126,9 @@ def run_episode(
     trace facts (`xgx.eval.trace`), oracle coverage and SCov, and with `keep_trace` the
     per-step trace itself (`record["trace"]`, what the episode viewer replays)."""
     obs, _ = env.reset(options={"episode_index": index})
+    seed_episode = getattr(agent, "seed_episode", None)
+    if seed_episode is not None:  # its own random stream: records do not depend on run order
+        seed_episode(index)
     agent.reset()
     tracer = Tracer()
     tracer.observe(env, obs)
@@ -284,8 +287,8 @@ def evaluate_into(
     """Run the first `n` episodes into the folder: `config.yaml` (what is evaluated),
     `episodes.jsonl` (one record appended and flushed per episode) and `summary.json` (written
     atomically at the end). With `--resume` the episodes already recorded are kept (a line cut
-    short by a kill is dropped) and the others run; a seeded agent then samples another stream
-    for them than an uninterrupted run would. SIGINT/SIGTERM stop after the current episode."""
+    short by a kill is dropped) and the others run, each from its own random stream, as in an
+    uninterrupted run. SIGINT/SIGTERM stop after the current episode."""
     facts = run_facts(cfg, options, dataset_path)
     jsonl_path = run.path / "episodes.jsonl"
     done: list[dict[str, Any]] = []
