@@ -30,6 +30,9 @@ from typing import Any
 import tyro
 import yaml
 
+from xgx.policy.objectnav_net import PolicyPreset
+from xgx.utils.device import Device
+
 ROLLOUT_PARTS = ("sim", "exploit", "vector", "obs", "policy", "teacher", "env")
 """the rollout parts `xgx train` writes as `{part}_seconds` to curve.csv"""
 
@@ -53,6 +56,11 @@ class BenchTrainConfig:
     threads: int = 1
     """torch threads per process"""
     split: str = "train"
+    preset: PolicyPreset = "cpu"
+    """policy preset of the fresh policy (`paper`: ResNet-50, 256x256, GRU 2x2048: pair it with
+    --camera 256)"""
+    device: Device = "auto"
+    """where the policy and the learner run (`xgx train --device`)"""
     json: bool = True
 
 
@@ -83,6 +91,8 @@ def run_one(cfg: BenchTrainConfig, k: int, run_dir: Path) -> dict[str, Any]:
         "--total-frames", str(frames),
         "--split", cfg.split,
         "--threads", str(cfg.threads),
+        "--preset", cfg.preset,
+        "--device", cfg.device,
         "--sync-fraction", "1.0",
         "--ckpt-every", "1000000",
         "--run-dir", str(run_dir),
