@@ -24,8 +24,12 @@ from xgx.utils.options import TRUE_WORDS
 COMMANDS: dict[tuple[str, ...], tuple[str, str, str]] = {
     ("minigrid",): ("xgx.train.minigrid", "main", "train PPO / XGX on MiniGrid, evaluate, plot"),
     ("bench", "trainer"): ("xgx.bench.trainer", "main", "PPO trainer throughput on MiniGrid"),
-    ("dataset", "make"): ("xgx.envs.objectnav.dataset", "make_main", "write ObjectNav episodes"),
-    ("dataset", "validate"): ("xgx.envs.objectnav.dataset", "validate_main", "check episodes"),
+    ("dataset", "make"): (
+        "xgx.envs.objectnav.dataset_cli",
+        "make_main",
+        "write ObjectNav episodes",
+    ),
+    ("dataset", "validate"): ("xgx.envs.objectnav.dataset_cli", "validate_main", "check episodes"),
     ("objectnav", "view"): ("xgx.eval.viewer.episode", "main", "PNG / MP4 of an ObjectNav episode"),
     ("objectnav", "replay"): (
         "xgx.eval.viewer.replay",

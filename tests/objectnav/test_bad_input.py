@@ -13,6 +13,7 @@ import pytest
 
 from xgx import cli
 from xgx.envs.objectnav import dataset as ds
+from xgx.envs.objectnav import dataset_cli
 from xgx.envs.objectnav.env import ObjectNavEnv
 from xgx.envs.objectnav.scene import load_scene
 
@@ -55,14 +56,14 @@ def test_validate_fails_on_a_start_inside_a_wall_or_outside(
 ) -> None:
     eps = ds.load(small_dataset)
     bad = _with_start(small_dataset, tmp_path / "wall.json.gz", 5, _in_a_wall(small_dataset, 5))
-    assert ds.validate_main([bad]) == 1
+    assert dataset_cli.validate_main([bad]) == 1
     err = capsys.readouterr().err
     assert f"episodes[5]: episode {eps[5].episode_id}: start position" in err
     assert "is not navigable" in err and eps[5].scene_id in err
     out = _with_start(small_dataset, tmp_path / "out.json.gz", 0, (-5.0, -5.0))
-    assert ds.validate_main([out]) == 1
+    assert dataset_cli.validate_main([out]) == 1
     assert "episodes[0]" in capsys.readouterr().err
-    assert ds.validate_main([small_dataset]) == 0
+    assert dataset_cli.validate_main([small_dataset]) == 0
 
 
 def test_reset_and_validate_share_the_check(small_dataset: str, tmp_path: Path) -> None:

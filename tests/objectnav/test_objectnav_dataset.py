@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from xgx.envs.objectnav import dataset as ds
+from xgx.envs.objectnav import dataset_cli
 from xgx.envs.objectnav.render import HouseRenderer
 from xgx.envs.objectnav.scene import load_scene
 from xgx.task.camera import camera_preset
@@ -70,9 +71,9 @@ def test_validate_names_the_bad_field(
     bad = _write(tmp_path / "bad.json.gz", data)
     with pytest.raises(ds.DatasetError, match=message):
         ds.load(bad)
-    assert ds.validate_main([bad]) == 1
+    assert dataset_cli.validate_main([bad]) == 1
     assert field in capsys.readouterr().err
-    assert ds.validate_main([small_dataset]) == 0
+    assert dataset_cli.validate_main([small_dataset]) == 0
 
 
 def test_validate_rejects_missing_geodesic_and_wrong_format(small_dataset: str, tmp_path) -> None:  # type: ignore[no-untyped-def]
@@ -104,7 +105,7 @@ def test_last_mile_starts_see_the_goal_nearby() -> None:
 def test_make_cli_writes_a_valid_file(tmp_path) -> None:  # type: ignore[no-untyped-def]
     out = tmp_path / "train.json.gz"
     assert (
-        ds.make_main(
+        dataset_cli.make_main(
             ["--split", "train", "--houses", "2", "--episodes-per-house", "2", "--out", str(out)]
         )
         == 0

@@ -1,4 +1,5 @@
-"""ObjectNav episode datasets: sampling, Habitat-style json.gz files, validation, the CLI.
+"""ObjectNav episode datasets: sampling, Habitat-style json.gz files, validation (the commands
+`xgx dataset make` / `validate` are `xgx.envs.objectnav.dataset_cli`).
 
 File layout (gzip-compressed JSON, close to Habitat's ObjectNav v1 format)::
 
@@ -28,15 +29,12 @@ import gzip
 import json
 import math
 import os
-import sys
-import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import scipy.ndimage
-import tyro
 
 from xgx.envs.objectnav.house import GENERATOR_VERSION, scene_id
 from xgx.envs.objectnav.scene import Scene, categories_in, load_scene
@@ -478,88 +476,3 @@ def default_split(split: str, last_mile: bool = False) -> Path:
 
 # ----------------------------------------------------------------------------------------------
 # CLI
-
-
-@dataclass
-class MakeConfig:
-    """Write an ObjectNav episode dataset (Habitat-style json.gz)."""
-
-    split: str = "val"
-    """train, val or test (disjoint house seed ranges)"""
-    houses: int | None = None
-    """number of houses (default: the split's default size)"""
-    episodes_per_house: int | None = None
-    """episodes sampled per house (default: the split's default size)"""
-    first_house: int | None = None
-    """first house seed (default: the split's first seed)"""
-    seed: int = 0
-    """sampling seed"""
-    out: str | None = None
-    """output file (default: the cached default split under data/objectnav/)"""
-    rules: SamplingRules = SamplingRules()
-
-
-def make_main(argv: list[str]) -> int:
-    cfg = tyro.cli(MakeConfig, args=argv)
-    for flag, value in (("--houses", cfg.houses), ("--episodes-per-house", cfg.episodes_per_house)):
-        if value is not None and value <= 0:
-            raise ValueError(f"{flag} must be positive, got {value}")
-    if cfg.first_house is not None and cfg.first_house < 0:
-        raise ValueError(f"--first-house must be a non-negative house seed, got {cfg.first_house}")
-    if cfg.first_house is None and cfg.split not in SPLIT_SEEDS:
-        raise ValueError(
-            f"unknown split {cfg.split!r}; expected one of {sorted(SPLIT_SEEDS)} (or --first-house)"
-        )
-    houses, per = DEFAULT_SIZES.get(cfg.split, (10, 10))
-    houses = houses if cfg.houses is None else cfg.houses
-    per = per if cfg.episodes_per_house is None else cfg.episodes_per_house
-    out = Path(cfg.out) if cfg.out else default_path(cfg.split, cfg.rules.last_mile)
-    t0 = time.perf_counter()
-    renderer = None
-    if cfg.rules.last_mile:
-        from xgx.envs.objectnav.render import HouseRenderer
-        from xgx.task.camera import camera_preset
-
-        renderer = HouseRenderer(camera_preset("128"))
-    episodes, goals = make_episodes(
-        cfg.split, houses, per, cfg.rules, cfg.seed, cfg.first_house, renderer
-    )
-    if not episodes:
-        raise ValueError(
-            f"no episode in {houses} houses satisfies the sampling rules {asdict(cfg.rules)}; "
-            f"nothing written to {out}"
-        )
-    config = {
-        "houses": houses,
-        "episodes_per_house": per,
-        "first_house": cfg.first_house,
-        "seed": cfg.seed,
-        **asdict(cfg.rules),
-    }
-    save(out, to_json(episodes, goals, cfg.split, config))
-    sys.stdout.write(
-        f"wrote {len(episodes)} episodes from {houses} houses to {out} in {time.perf_counter() - t0:.1f} s\n"
-    )
-    return 0
-
-
-@dataclass
-class ValidateConfig:
-    """Check an ObjectNav episode file (its fields, and every start in its house); exit 1 with a
-    message naming the malformed field or episode."""
-
-    file: tyro.conf.Positional[str]
-    """the json.gz file to check"""
-
-
-def validate_main(argv: list[str]) -> int:
-    cfg = tyro.cli(ValidateConfig, args=argv)
-    try:
-        episodes = load(cfg.file)
-        check_starts(episodes, cfg.file)
-    except DatasetError as err:
-        sys.stderr.write(f"invalid: {err}\n")
-        return 1
-    scenes = len({e.scene_id for e in episodes})
-    sys.stdout.write(f"ok: {len(episodes)} episodes in {scenes} scenes ({cfg.file})\n")
-    return 0
