@@ -8,7 +8,6 @@ import signal
 import subprocess
 import sys
 import textwrap
-import time
 from collections.abc import Callable
 from pathlib import Path
 
@@ -21,15 +20,6 @@ from xgx.utils.runlog import tag
 from xgx.utils.runs import LOCK_NAME, RunDir, RunDirError, read_jsonl, write_csv, write_json
 
 ROOT = Path(__file__).resolve().parents[1]
-
-
-def wait_until(condition: Callable[[], bool], timeout_s: float) -> bool:
-    deadline = time.time() + timeout_s
-    while time.time() < deadline:
-        if condition():
-            return True
-        time.sleep(0.05)
-    return False
 
 
 def python(code: str) -> subprocess.Popen[str]:
@@ -143,7 +133,7 @@ def test_tensorboard_tags_come_in_four_families() -> None:
     assert tag("steps_per_s") == "train/steps_per_s" and tag("actor_lr") == "train/actor_lr"
 
 
-def test_signals_set_the_flag_and_handlers_are_restored() -> None:
+def test_signals_set_the_flag_and_handlers_are_restored(wait_until: Callable[..., bool]) -> None:
     before = signal.getsignal(signal.SIGTERM)
     with stop_on_signals() as stop:
         assert not stop
@@ -154,7 +144,7 @@ def test_signals_set_the_flag_and_handlers_are_restored() -> None:
     assert polled and polled.signum == signal.SIGTERM
 
 
-def test_descendants_are_found() -> None:
+def test_descendants_are_found(wait_until: Callable[..., bool]) -> None:
     proc = python(
         "import subprocess, sys, time; subprocess.Popen([sys.executable, '-c', 'import time; time.sleep(30)']); time.sleep(30)"
     )
@@ -168,7 +158,7 @@ def test_descendants_are_found() -> None:
         proc.wait()
 
 
-def test_a_child_dies_with_its_parent_on_sigkill() -> None:
+def test_a_child_dies_with_its_parent_on_sigkill(wait_until: Callable[..., bool]) -> None:
     parent = python(
         """
         import os, subprocess, sys, time

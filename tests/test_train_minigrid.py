@@ -190,15 +190,6 @@ def _xgx(args: list[str]) -> subprocess.Popen[str]:
     )
 
 
-def _within(timeout_s: float, condition: Callable[[], bool]) -> bool:
-    deadline = time.time() + timeout_s
-    while time.time() < deadline:
-        if condition():
-            return True
-        time.sleep(0.05)
-    return False
-
-
 def _wait_for(path_glob: tuple[Path, str], proc: subprocess.Popen[str], timeout_s: float) -> None:
     folder, pattern = path_glob
     deadline = time.time() + timeout_s
@@ -231,7 +222,7 @@ def test_sigterm_saves_a_checkpoint_and_stops_in_one_line(tmp_path: Path) -> Non
 
 @pytest.mark.slow
 def test_kill9_of_minigrid_jobs_leaves_no_child_and_resume_continues_exactly(
-    tmp_path: Path,
+    tmp_path: Path, wait_until: Callable[..., bool]
 ) -> None:
     """About 9-13 s (marked slow): two worker processes start (torch imports) and are killed
     with the parent."""
@@ -248,7 +239,7 @@ def test_kill9_of_minigrid_jobs_leaves_no_child_and_resume_continues_exactly(
     assert len(children) >= 2
     proc.send_signal(signal.SIGKILL)
     proc.communicate()
-    assert _within(10.0, lambda: not any(pid_alive(c) for c in children)), "orphans left"
+    assert wait_until(lambda: not any(pid_alive(c) for c in children), 10.0), "orphans left"
     saved = [torch.load(r / "latest.pt", weights_only=False) for r in runs]
     assert all(0 < s["frames"] < frames for s in saved)
     assert minigrid_main([*args, "--resume"]) == 0

@@ -8,7 +8,7 @@ import os
 import signal
 import subprocess
 import sys
-import time
+from collections.abc import Callable
 from pathlib import Path
 
 import pytest
@@ -75,27 +75,20 @@ def _launch(small_dataset: str, out: Path) -> subprocess.Popen[str]:
     )
 
 
-def _wait(condition, timeout_s: float) -> bool:  # type: ignore[no-untyped-def]
-    deadline = time.time() + timeout_s
-    while time.time() < deadline:
-        if condition():
-            return True
-        time.sleep(0.05)
-    return False
-
-
 @pytest.mark.slow
 @pytest.mark.parametrize("how", ["SIGINT", "SIGKILL"])
-def test_workers_stop_with_the_parent(small_dataset: str, tmp_path: Path, how: str) -> None:
+def test_workers_stop_with_the_parent(
+    small_dataset: str, tmp_path: Path, how: str, wait_until: Callable[..., bool]
+) -> None:
     """SIGINT: the parent stops its workers, keeps the records on disk and says so in one
     line (exit 130); SIGKILL: the workers die with it. ~10 s each."""
     proc = _launch(small_dataset, tmp_path / "run")
     try:
-        assert _wait(lambda: len(descendants(proc.pid)) >= 2, 30.0), "workers never started"
+        assert wait_until(lambda: len(descendants(proc.pid)) >= 2, 30.0), "workers never started"
         workers = descendants(proc.pid)
         proc.send_signal(getattr(signal, how))
         proc.wait(timeout=30)
-        assert _wait(lambda: not any(pid_alive(p) for p in workers), 10.0), "a worker outlived"
+        assert wait_until(lambda: not any(pid_alive(p) for p in workers), 10.0), "a worker outlived"
         if how == "SIGINT":
             assert proc.returncode == 128 + signal.SIGINT
             assert proc.stderr is not None
