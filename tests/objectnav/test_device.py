@@ -1,7 +1,7 @@
-"""`--device auto|cpu|cuda` of xgx train, il, minigrid and eval: cpu and auto run (auto is the
-CPU without a GPU) and agree, cuda without a GPU is a one-line error before anything is written,
-and checkpoints hold CPU tensors. The tests marked `cuda` (skipped without a GPU; on a GPU
-machine `pytest -m cuda`) train and evaluate tiny runs on the GPU."""
+"""`--device auto|cpu|cuda` of xgx train, il, minigrid, eval and segmenter train / eval: cpu and
+auto run (auto is the CPU without a GPU) and agree, cuda without a GPU is a one-line error before
+anything is written, and checkpoints hold CPU tensors. The tests marked `cuda` (skipped without a
+GPU; on a GPU machine `pytest -m cuda`) train and evaluate tiny runs on the GPU."""
 
 from __future__ import annotations
 
@@ -101,7 +101,9 @@ def test_checkpoints_keep_cpu_objects_as_they_are() -> None:
 
 
 @pytest.mark.skipif(HAS_CUDA, reason="checks the refusal on a machine without a GPU")
-@pytest.mark.parametrize("command", ["train", "il", "minigrid", "eval"])
+@pytest.mark.parametrize(
+    "command", ["train", "il", "minigrid", "eval", "segmenter train", "segmenter eval"]
+)
 def test_cuda_without_a_gpu_is_refused_in_one_line_before_anything_is_written(
     command: str, small_dataset: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
@@ -111,6 +113,16 @@ def test_cuda_without_a_gpu_is_refused_in_one_line_before_anything_is_written(
         "il": ["il", "--demos", str(tmp_path / "demos"), "--run-dir", str(out), "--no-progress"],
         "minigrid": minigrid_args(out),
         "eval": eval_args(small_dataset, tmp_path / "missing.pt", out),
+        "segmenter train": ["segmenter", "train", "--run-dir", str(out), "--no-progress"],
+        "segmenter eval": [
+            "segmenter",
+            "eval",
+            "--checkpoint",
+            str(tmp_path / "missing.pt"),
+            "--out",
+            str(out / "segmenter.json"),
+            "--no-progress",
+        ],
     }[command]
     assert cli_main([*args, "--device", "cuda"]) == 2
     err = capsys.readouterr().err.strip()

@@ -45,6 +45,7 @@ from xgx.perception.segmenter import (
     Segmenter,
     load_checkpoint,
 )
+from xgx.utils.device import Device, resolve_device
 from xgx.utils.hashing import file_sha256
 
 PALETTE = np.array(
@@ -95,6 +96,8 @@ class SegmenterEvalConfig:
     """output JSON"""
     torch_threads: int = 1
     """torch CPU threads"""
+    device: Device = "auto"
+    """where the network runs: auto (CUDA when present), cpu or cuda"""
     progress: bool = True
     """progress bars on stderr"""
 
@@ -258,12 +261,13 @@ def _git_head() -> str | None:
 def main(argv: list[str]) -> int:
     cfg = tyro.cli(SegmenterEvalConfig, args=argv)
     torch.set_num_threads(cfg.torch_threads)
+    resolve_device(cfg.device)  # a missing GPU is one line, before anything is rendered
     t0 = time.perf_counter()
     ckpt = load_checkpoint(cfg.checkpoint)
     train_frames = ckpt["config"]["frames"]
     width, height = int(train_frames["width"]), int(train_frames["height"])
     segmenter = LearnedSegmenter.from_checkpoint(
-        cfg.checkpoint, cfg.threshold, cfg.min_component_pixels
+        cfg.checkpoint, cfg.threshold, cfg.min_component_pixels, cfg.device
     )
     frames_cfg = replace(cfg.frames, width=width, height=height)
     frames = load_or_render(frames_cfg, cfg.progress)

@@ -23,6 +23,7 @@ from xgx.perception.interface import Segmenter as Segmenter  # re-exported
 from xgx.perception.labels import OTHER, to_category
 from xgx.perception.model import ModelConfig, RedNetLite
 from xgx.utils.checkpoint import read_checkpoint
+from xgx.utils.device import resolve_device
 
 
 class GroundTruthSegmenter:
@@ -99,18 +100,25 @@ class LearnedSegmenter:
 
     @classmethod
     def from_checkpoint(
-        cls, path: str | Path, threshold: float = 0.5, min_component_pixels: int = 0
+        cls,
+        path: str | Path,
+        threshold: float = 0.5,
+        min_component_pixels: int = 0,
+        device: str = "cpu",
     ) -> LearnedSegmenter:
+        """The segmenter of checkpoint `path`, its network on `device` (auto, cpu or cuda)."""
         ckpt = load_checkpoint(path)
         model = RedNetLite(model_config(ckpt["config"]))
         model.load_state_dict(ckpt["model"])
+        model.to(resolve_device(device))
         hw = (int(ckpt["config"]["frames"]["height"]), int(ckpt["config"]["frames"]["width"]))
         return cls(model, hw, threshold, str(path), min_component_pixels)
 
     @torch.no_grad()
     def probabilities(self, rgb: np.ndarray, depth: np.ndarray) -> torch.Tensor:
         """Softmax over classes, (B, NUM_CLASSES, H, W) at the input's resolution."""
-        rgb_t, depth_t = to_tensors(rgb, depth)
+        device = next(self.model.parameters()).device
+        rgb_t, depth_t = (t.to(device) for t in to_tensors(rgb, depth))
         hw = tuple(rgb_t.shape[-2:])
         if hw != self.input_hw:
             rgb_t = F.interpolate(rgb_t, self.input_hw, mode="bilinear", align_corners=False)
@@ -123,8 +131,8 @@ class LearnedSegmenter:
     def predict_batch(self, rgb: np.ndarray, depth: np.ndarray) -> np.ndarray:
         """int32 (B, H, W) category ids for a batch of frames."""
         top, classes = self.probabilities(rgb, depth).max(dim=1)
-        out = to_category(classes.numpy())
-        out[top.numpy() < self.threshold] = OTHER
+        out = to_category(classes.cpu().numpy())
+        out[top.cpu().numpy() < self.threshold] = OTHER
         if self.min_component_pixels > 1:
             out = np.stack([drop_small_components(m, self.min_component_pixels) for m in out])
         return out

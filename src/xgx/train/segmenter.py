@@ -42,6 +42,7 @@ from xgx.perception.scores import evaluate_frames
 from xgx.perception.segmenter import LearnedSegmenter, load_checkpoint
 from xgx.utils.checkpoint import CheckpointError, checkpoint_state, set_rng_state
 from xgx.utils.config import RESUME_LATEST, ResumeArg, from_dict, require_positive
+from xgx.utils.device import Device, resolve_device
 from xgx.utils.procs import Interrupted, StopFlag, stop_on_signals
 from xgx.utils.runlog import log_row
 from xgx.utils.runs import RunDir
@@ -91,6 +92,8 @@ class TrainConfig:
     """confidence threshold of the validation metrics logged during training"""
     torch_threads: int = 1
     """torch CPU threads (the machine is shared)"""
+    device: Device = "auto"
+    """where the network trains: auto (CUDA when present), cpu or cuda (`xgx.utils.device`)"""
     run_dir: str | None = None
     """run folder (default: runs/segmenter__{exp}__{seed}__{time})"""
     resume: ResumeArg = None
@@ -221,6 +224,7 @@ def train(
     require_positive(cfg.optim, ("steps", "batch_size", "lr"), prefix="optim.")
     require_positive(cfg, ("checkpoint_every", "torch_threads"))
     torch.set_num_threads(cfg.torch_threads)
+    resolve_device(cfg.device)  # a missing GPU is refused before the run folder is touched
     if frames.rgb.shape[1:3] != (cfg.frames.height, cfg.frames.width):
         raise ValueError(
             f"frames are {frames.rgb.shape[1:3]}, config says "
@@ -236,7 +240,8 @@ def _train(
     run_dir = run.path
     torch.manual_seed(cfg.seed)
     rng = np.random.default_rng(cfg.seed)
-    model = RedNetLite(cfg.model)
+    device = resolve_device(cfg.device)
+    model = RedNetLite(cfg.model).to(device)
     optimizer = torch.optim.AdamW(
         model.parameters(), lr=cfg.optim.lr, weight_decay=cfg.optim.weight_decay
     )
@@ -273,9 +278,9 @@ def _train(
             for group in optimizer.param_groups:
                 group["lr"] = lr
             index = rng.integers(len(frames), size=cfg.optim.batch_size)
-            rgb, depth, target = make_batch(frames, index, rng, cfg.optim)
+            rgb, depth, target = (t.to(device) for t in make_batch(frames, index, rng, cfg.optim))
             logits = model(rgb, depth)
-            loss = F.cross_entropy(logits, target, weight=weights)
+            loss = F.cross_entropy(logits, target, weight=weights.to(device))
             optimizer.zero_grad(set_to_none=True)
             loss.backward()
             optimizer.step()
@@ -354,12 +359,14 @@ def main(argv: list[str]) -> int:
         cli = cfg
         cfg = config_from_dict(load_checkpoint(ckpt)["config"])
         cfg.max_minutes, cfg.progress, cfg.resume = cli.max_minutes, cli.progress, cli.resume
+        cfg.device = cli.device  # where it runs now, not where it ran
         cfg.overwrite = False
         resume = str(ckpt)
     else:
         stamp = time.strftime("%Y%m%d-%H%M%S")
         run_dir = Path(cfg.run_dir or f"runs/segmenter__{cfg.exp_name}__{cfg.seed}__{stamp}")
     torch.set_num_threads(cfg.torch_threads)
+    resolve_device(cfg.device)  # before frames are rendered: a missing GPU is one line
     frames = load_or_render(cfg.frames, cfg.progress, cfg.cache_frames)
     val = load_or_render(cfg.val_frames, cfg.progress, cfg.cache_frames) if cfg.eval_every else None
     try:
