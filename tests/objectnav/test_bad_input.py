@@ -175,7 +175,6 @@ def test_a_bug_keeps_its_traceback(monkeypatch: pytest.MonkeyPatch) -> None:
 
 def test_a_category_absent_from_the_house_is_named() -> None:
     from conftest import box_object, hand_made_house
-
     from xgx.envs.objectnav.house import Rect
     from xgx.envs.objectnav.scene import build_scene
 

@@ -5,8 +5,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from conftest import hand_made_house
 
+from conftest import hand_made_house
 from xgx.envs.objectnav.house import Door, Rect
 from xgx.envs.objectnav.navigation import Pose, build_nav_grid, step_pose
 from xgx.task.spec import AGENT_RADIUS_M, MOVE_FORWARD, TURN_LEFT, Motion
@@ -88,7 +88,6 @@ def test_kinematics_forward_turn_and_collision() -> None:
 
 def test_view_points_are_within_one_metre_and_not_behind_walls() -> None:
     from conftest import box_object
-
     from xgx.envs.objectnav.scene import build_scene
 
     bed = box_object("bed", Rect(4.1, 0.5, 5.0, 1.5), 0.5)  # in room B, against the x = 4 wall

@@ -6,9 +6,9 @@ import math
 
 import numpy as np
 import pytest
-from conftest import box_object, hand_made_house
 from matplotlib.path import Path
 
+from conftest import box_object, hand_made_house
 from xgx.envs.objectnav.house import WALL_HALF_THICKNESS_M, Rect, generate_house
 from xgx.envs.objectnav.render import HouseRenderer
 from xgx.task.camera import Camera, camera_preset

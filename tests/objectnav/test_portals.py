@@ -7,8 +7,8 @@ import math
 
 import numpy as np
 import pytest
-from conftest import box_object, hand_made_house
 
+from conftest import box_object, hand_made_house
 from xgx.envs.objectnav.house import Door, Rect, generate_house
 from xgx.envs.objectnav.portals import PortalGraph, intersect, segment_arc
 from xgx.envs.objectnav.render import HouseRenderer
