@@ -52,3 +52,25 @@ def test_coverage_respects_line_of_sight() -> None:
     nav[:, 60] = False
     seen = metrics.visible_cells(nav, occ, (0.0, 0.0), 0.1, (5.0, 5.0, 0.0), math.radians(79))
     assert seen[50, 55] and not seen[50, 65] and not seen[:, 61:].any()
+
+
+def test_coverage_skipping_seen_cells_is_the_union_of_the_views() -> None:
+    """`coverage` tests only the cells no earlier pose saw (`visible_cells(skip=...)`): the
+    same cells as the union of every pose's full view, walls and all."""
+    nav, occ = _room()
+    occ[20:80, 40] = True
+    nav[20:80, 40] = False
+    rng = np.random.default_rng(0)
+    poses = [
+        (rng.uniform(1, 9), rng.uniform(1, 9), rng.uniform(-math.pi, math.pi)) for _ in range(40)
+    ]
+    hfov = math.radians(79)
+    union = np.zeros_like(nav)
+    for p in poses:
+        union |= metrics.visible_cells(nav, occ, (0.0, 0.0), 0.1, p, hfov)
+    assert (
+        metrics.coverage(nav, occ, (0.0, 0.0), 0.1, poses, hfov, pool=1) == union.sum() / nav.sum()
+    )
+    seen = metrics.visible_cells(nav, occ, (0.0, 0.0), 0.1, poses[0], hfov)
+    again = metrics.visible_cells(nav, occ, (0.0, 0.0), 0.1, poses[0], hfov, skip=seen)
+    assert seen.any() and not again.any()

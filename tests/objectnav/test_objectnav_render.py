@@ -161,3 +161,31 @@ def test_renderers_in_one_process_do_not_draw_into_each_other() -> None:
         np.testing.assert_array_equal(large.render(*p).rgb, large_alone[k])
     small.close()
     large.close()
+
+
+def test_house_switches_reuse_compiled_houses_and_draw_the_same_frames() -> None:
+    """A renderer going A -> B -> A -> B (compiled houses cached, one GL context reused across
+    houses) draws the frames a fresh renderer draws of each house, to the bit; a house is
+    compiled once while it stays in the cache."""
+    houses = [generate_house(5), generate_house(6)]
+    poses = [(1.5, 1.5, 0.3, 0.0), (2.0, 1.2, 2.0, -0.52), (1.2, 2.2, -1.0, 0.52)]
+
+    def frames(r: HouseRenderer) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+        return [(f.rgb, f.depth_m, f.semantic) for f in (r.render(*p) for p in poses)]
+
+    fresh = []
+    for house in houses:
+        r = HouseRenderer(camera_preset("64x64"))
+        r.set_house(house)
+        fresh.append(frames(r))
+        r.close()
+    r = HouseRenderer(camera_preset("64x64"))
+    models = {}
+    for k in (0, 1, 0, 1):
+        r.set_house(houses[k])
+        assert models.setdefault(k, r.model) is r.model  # compiled once
+        assert models.setdefault("context", r._context) is r._context  # made once
+        for got, want in zip(frames(r), fresh[k], strict=True):
+            for a, b in zip(got, want, strict=True):
+                np.testing.assert_array_equal(a, b)
+    r.close()

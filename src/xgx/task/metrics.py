@@ -79,8 +79,11 @@ def visible_cells(
     pose: tuple[float, float, float],
     hfov_rad: float,
     range_m: float = COVERAGE_RANGE_M,
+    skip: np.ndarray | None = None,
 ) -> np.ndarray:
-    """bool (ny, nx): navigable cells within `range_m`, inside the FOV, with line of sight."""
+    """bool (ny, nx): navigable cells within `range_m`, inside the FOV, with line of sight.
+    Cells True in `skip` (bool (ny, nx), e.g. those already seen) are not tested and are
+    False in the result."""
     x, y, yaw = pose
     ny, nx = navigable.shape
     c = cell_size_m
@@ -91,7 +94,10 @@ def visible_cells(
     out = np.zeros_like(navigable)
     if j0 >= j1 or i0 >= i1:
         return out
-    ii, jj = np.nonzero(navigable[i0:i1, j0:j1])
+    window = navigable[i0:i1, j0:j1]
+    if skip is not None:
+        window = window & ~skip[i0:i1, j0:j1]
+    ii, jj = np.nonzero(window)
     ii, jj = ii + i0, jj + j0
     cx = origin_xy[0] + (jj + 0.5) * c
     cy = origin_xy[1] + (ii + 0.5) * c
@@ -130,7 +136,8 @@ def coverage(
     c = cell_size_m * pool
     seen = np.zeros_like(nav)
     for pose in dict.fromkeys((round(p[0], 3), round(p[1], 3), round(p[2], 3)) for p in poses):
-        seen |= visible_cells(nav, occ, origin_xy, c, pose, hfov_rad, range_m)
+        # cells seen already need no ray: the union is the same
+        seen |= visible_cells(nav, occ, origin_xy, c, pose, hfov_rad, range_m, skip=seen)
     total = int(nav.sum())
     return float(seen.sum() / total) if total else 0.0
 

@@ -160,6 +160,99 @@ class Frame:
     semantic: np.ndarray
 
 
+HOUSE_CACHE_SIZE = 128
+"""compiled houses a renderer keeps (as many as `xgx.envs.objectnav.scene` keeps scenes)"""
+
+
+@dataclass
+class _PreparedHouse:
+    """A compiled house and what drawing it needs besides the GL context."""
+
+    house: House
+    model: mujoco.MjModel
+    data: mujoco.MjData
+    scene: mujoco.MjvScene
+    option: mujoco.MjvOption
+    cam: mujoco.MjvCamera
+    geom_xy: np.ndarray
+    geom_radius: np.ndarray
+    geom_category: np.ndarray
+    portals: PortalGraph
+    geom_rooms: np.ndarray
+    always: np.ndarray
+
+
+def _prepare(house: House, camera: Camera) -> _PreparedHouse:
+    spec, categories = build_spec(house, camera.width, camera.height)
+    model = spec.compile()
+    data = mujoco.MjData(model)
+    mujoco.mj_kinematics(model, data)
+    mujoco.mj_camlight(model, data)
+    model.cam_fovy[0] = math.degrees(camera.vfov_rad)
+    scene = mujoco.MjvScene(model, maxgeom=model.ngeom + 16)
+    for flag in ("mjRND_SHADOW", "mjRND_REFLECTION", "mjRND_SKYBOX", "mjRND_HAZE", "mjRND_FOG"):
+        scene.flags[int(getattr(mujoco.mjtRndFlag, flag))] = 0
+    option = mujoco.MjvOption()
+    option.geomgroup[:] = 0
+    option.geomgroup[0] = 1
+    cam = mujoco.MjvCamera()
+    cam.type = mujoco.mjtCamera.mjCAMERA_FIXED
+    cam.fixedcamid = 0
+    # per-frame frustum culling (see `HouseRenderer._cull`) needs each geom's bounding circle
+    size = model.geom_size
+    half_diag = np.where(
+        model.geom_type[:, None] == int(mujoco.mjtGeom.mjGEOM_BOX), size, size[:, [0, 0, 2]]
+    )
+    geom_xy = model.geom_pos[:, :2].copy()
+    geom_radius = np.hypot(
+        np.maximum(half_diag[:, 0], half_diag[:, 1]),
+        np.minimum(half_diag[:, 0], half_diag[:, 1]),
+    )
+    geom_radius = np.where(
+        model.geom_type == int(mujoco.mjtGeom.mjGEOM_ELLIPSOID), np.max(size, axis=1), geom_radius
+    )
+    always = np.zeros(model.ngeom, bool)
+    # floors and ceiling: large, never culled by the wedge (the room cull still applies)
+    always[: len(house.rooms) + 1] = True
+    return _PreparedHouse(
+        house=house,
+        model=model,
+        data=data,
+        scene=scene,
+        option=option,
+        cam=cam,
+        geom_xy=geom_xy,
+        geom_radius=geom_radius,
+        geom_category=np.asarray(categories, np.int32),
+        portals=PortalGraph(house),
+        geom_rooms=_rooms_touched(geom_xy, geom_radius, house),
+        always=always,
+    )
+
+
+def _context_signature(model: mujoco.MjModel) -> tuple[Any, ...]:
+    """What `mjr_makeContext` uploads from a model (textures, meshes, height fields, skins,
+    flexes, the offscreen buffer and primitive quality): equal signatures, same context."""
+    vis = model.vis
+    return (
+        model.ntex,
+        model.tex_data.tobytes(),
+        tuple(model.tex_width),
+        tuple(model.tex_height),
+        model.nmesh,
+        model.nhfield,
+        model.nskin,
+        model.nflex,
+        vis.global_.offwidth,
+        vis.global_.offheight,
+        vis.quality.offsamples,
+        vis.quality.shadowsize,
+        vis.quality.numslices,
+        vis.quality.numstacks,
+        vis.quality.numquads,
+    )
+
+
 _CURRENT: int | None = None
 """id() of the renderer whose GL context is current in this process"""
 
@@ -188,58 +281,45 @@ class HouseRenderer:
         self._zbuf = np.empty((camera.height, camera.width), np.float32)
         self._target_z = np.empty((camera.height, camera.width), np.float32)
         self._context: mujoco.MjrContext | None = None
-        self.house: House | None = None
-        self.model: mujoco.MjModel | None = None
-
-    def set_house(self, house: House) -> None:
-        spec, categories = build_spec(house, self.camera.width, self.camera.height)
-        model = spec.compile()
-        data = mujoco.MjData(model)
-        mujoco.mj_kinematics(model, data)
-        mujoco.mj_camlight(model, data)
-        self._make_current()
-        if self._context is not None:
-            self._context.free()
-        self._context = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_100.value)
-        mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN.value, self._context)
-        self._context.readDepthMap = mujoco.mjtDepthMap.mjDEPTH_ZEROFAR
-        model.cam_fovy[0] = math.degrees(self.camera.vfov_rad)
-        scene = mujoco.MjvScene(model, maxgeom=model.ngeom + 16)
-        for flag in ("mjRND_SHADOW", "mjRND_REFLECTION", "mjRND_SKYBOX", "mjRND_HAZE", "mjRND_FOG"):
-            scene.flags[int(getattr(mujoco.mjtRndFlag, flag))] = 0
-        option = mujoco.MjvOption()
-        cam = mujoco.MjvCamera()
-        cam.type = mujoco.mjtCamera.mjCAMERA_FIXED
-        cam.fixedcamid = 0
-        # per-frame frustum culling (see `_cull`) needs each geom's bounding circle in the plane
-        size = model.geom_size
-        half_diag = np.where(
-            model.geom_type[:, None] == int(mujoco.mjtGeom.mjGEOM_BOX), size, size[:, [0, 0, 2]]
-        )
-        self._geom_xy = model.geom_pos[:, :2].copy()
-        self._geom_radius = np.hypot(
-            np.maximum(half_diag[:, 0], half_diag[:, 1]),
-            np.minimum(half_diag[:, 0], half_diag[:, 1]),
-        )
-        self._geom_radius = np.where(
-            model.geom_type == int(mujoco.mjtGeom.mjGEOM_ELLIPSOID),
-            np.max(size, axis=1),
-            self._geom_radius,
-        )
-        self._geom_category = np.asarray(categories, np.int32)
-        self._portals = PortalGraph(house)
-        self._geom_rooms = _rooms_touched(self._geom_xy, self._geom_radius, house)
-        self._always = np.zeros(model.ngeom, bool)
-        # floors and ceiling: large, never culled by the wedge (the room cull still applies)
-        self._always[: len(house.rooms) + 1] = True
-        option.geomgroup[:] = 0
-        option.geomgroup[0] = 1
+        self._context_signature: tuple[Any, ...] | None = None
+        self._houses: dict[int, _PreparedHouse] = {}
+        """compiled houses by id(house), least recently used first (each holds its house, so
+        the id is not reused while it is here)"""
         self.culling = True
         """draw only the geoms that may be in view (False: all, for tests and benchmarks)"""
         self.portal_culling = True
         """with `culling`, also skip the rooms not seen through the doorways"""
-        self.house, self.model, self._data = house, model, data
-        self._scene, self._option, self._cam = scene, option, cam
+        self.house: House | None = None
+        self.model: mujoco.MjModel | None = None
+
+    def set_house(self, house: House) -> None:
+        """Draw `house` from now on. The last `HOUSE_CACHE_SIZE` houses stay compiled (model,
+        data, scene, culling tables), so going back to one costs no compilation; the GL context
+        is rebuilt only when the textures or the buffers change (every house has the same
+        texture, so once per renderer: the same frames to the bit, tested)."""
+        key = id(house)
+        prepared = self._houses.pop(key, None)
+        if prepared is None or prepared.house is not house:
+            prepared = _prepare(house, self.camera)
+        self._houses[key] = prepared  # most recently used last
+        while len(self._houses) > HOUSE_CACHE_SIZE:
+            self._houses.pop(next(iter(self._houses)))
+        self._make_current()
+        signature = _context_signature(prepared.model)
+        if self._context is None or signature != self._context_signature:
+            if self._context is not None:
+                self._context.free()
+            self._context = mujoco.MjrContext(
+                prepared.model, mujoco.mjtFontScale.mjFONTSCALE_100.value
+            )
+            mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN.value, self._context)
+            self._context.readDepthMap = mujoco.mjtDepthMap.mjDEPTH_ZEROFAR
+            self._context_signature = signature
+        self._geom_xy, self._geom_radius = prepared.geom_xy, prepared.geom_radius
+        self._geom_category, self._portals = prepared.geom_category, prepared.portals
+        self._geom_rooms, self._always = prepared.geom_rooms, prepared.always
+        self.house, self.model, self._data = house, prepared.model, prepared.data
+        self._scene, self._option, self._cam = prepared.scene, prepared.option, prepared.cam
 
     def render(self, x_m: float, y_m: float, yaw_rad: float, tilt_rad: float = 0.0) -> Frame:
         if self.model is None or self._context is None:
