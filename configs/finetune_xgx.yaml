@@ -10,6 +10,8 @@ start:
 env:
   split: train
   camera: "128"
+  # the runs behind results/objectnav/finetune/ drew every episode from a new house
+  scene_repeat_episodes: 1
 rollout:
   num_envs: 8
   vector: sync

@@ -53,6 +53,10 @@ _FINETUNE = {
     "seed": 0,
     "threads": 1,
     "max_episode_steps": 500,
+    "scene_repeat_episodes": 1,
+    # STOP ownership did not exist: the explorer's head had STOP and teacher STOPs trained it
+    "stop_owner": "explorer",
+    "convert_stop": False,
     "record_digests": False,
     "progress": True,
 }

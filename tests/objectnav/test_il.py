@@ -3,6 +3,7 @@ bad checkpoint, and its checkpoint drives an agent (alone and with the exploit m
 
 from __future__ import annotations
 
+import json
 import shutil
 from pathlib import Path
 
@@ -175,22 +176,46 @@ def everything_is_the_goal() -> EverythingIsTheGoal:
     return EverythingIsTheGoal()
 
 
-def test_explorer_without_stop_never_stops() -> None:
-    import numpy as np
+@pytest.mark.timeout(300)
+def test_stop_owner_exploit_through_bc_inference_and_rl_start(
+    small_dataset: str, demos_dir: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """BC under `stop_owner=exploit` has no STOP target and a head whose STOP probability is 0;
+    the checkpoint says so; an agent or an RL run asking for another ownership gets a one-line
+    error, and the conversion is explicit."""
+    from xgx.agents.registry import make_agent
+    from xgx.policy.stop import StopOwnerError
+    from xgx.train import rl
+    from xgx.train.demos import load_demos
 
-    from xgx.agents.policy_agent import PolicyExplorer
-    from xgx.policy.objectnav_net import PolicyConfig, build_objectnav_policy
-
-    policy = build_objectnav_policy(PolicyConfig(image_hw=(32, 32), hidden_size=16))
-    with torch.no_grad():
-        policy.actor.bias[0] = 50.0  # STOP almost surely
-    obs = {
-        "rgb": np.zeros((32, 32, 3), np.uint8),
-        "depth": np.ones((32, 32, 1), np.float32),
-        "objectgoal": np.array([1]),
-        "gps": np.zeros(2, np.float32),
-        "compass": np.zeros(1, np.float32),
-    }
-    assert PolicyExplorer(policy, seed=0).act(obs) == 0
-    explorer = PolicyExplorer(policy, seed=0, allow_stop=False)
-    assert all(explorer.act(obs) != 0 for _ in range(20))
+    summary = train(tiny(demos_dir, tmp_path / "run", epochs=2.0, stop_owner="exploit"))
+    actions = load_demos(demos_dir, (32, 32)).action
+    assert summary["stop_owner"] == "exploit"
+    assert summary["target_steps"] == int((actions != 0).sum()) == len(actions) - 5  # 5 STOPs
+    ckpt = tmp_path / "run" / "latest.pt"
+    assert torch.load(ckpt, weights_only=False)["stop_owner"] == "exploit"
+    env = ObjectNavEnv(dataset_path=small_dataset, camera="32x32", max_steps=30)
+    env.reset(seed=0)
+    agent = make_agent("policy", env, checkpoint=str(ckpt), exploit=True, seed=1)
+    record = run_episode(env, agent, 0, keep_trace=True)
+    assert agent.stop_owner == "exploit"
+    probs = record["trace"]["probs"]
+    assert probs and all(p[0] == 0.0 for p in probs)  # the explorer's P(STOP), every step
+    with pytest.raises(StopOwnerError, match="has no STOP"):
+        make_agent("policy", env, checkpoint=str(ckpt), exploit=True, explorer_stop=True)
+    with pytest.raises(ValueError, match="exploit=true"):
+        make_agent("policy", env, checkpoint=str(ckpt), exploit=False)
+    # xgx train from it: the run's ownership must match, or be converted explicitly
+    args = ["--il-checkpoint", str(ckpt), "--camera", "32x32", "--dataset", small_dataset,
+            "--num-envs", "1", "--vector", "sync", "--rollout-steps", "4", "--total-frames", "8",
+            "--critic-warmup-updates", "0", "--ppo.num-minibatches", "1", "--no-progress"]  # fmt: skip
+    assert rl.main([*args, "--run-dir", str(tmp_path / "rl0")]) == 1
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "stop_owner=exploit, not explorer" in err
+    assert rl.main([*args, "--run-dir", str(tmp_path / "rl1"), "--stop-owner", "exploit"]) == 0
+    rl_ckpt = torch.load(tmp_path / "rl1" / "latest.pt", weights_only=False)
+    assert rl_ckpt["stop_owner"] == "exploit"
+    assert json.loads((tmp_path / "rl1" / "summary.json").read_text())["stop_owner"] == "exploit"
+    converted = tmp_path / "rl2"
+    assert rl.main([*args, "--run-dir", str(converted), "--convert-stop"]) == 0
+    assert torch.load(converted / "latest.pt", weights_only=False)["stop_owner"] == "explorer"

@@ -123,6 +123,8 @@ class CompositeAgent:
         self.segmenter = segmenter
         self.tilt = tilt or TiltTracker()
         self.teacher = False
+        self.stop_owner: str | None = None
+        """who may call STOP, for the record (`xgx.policy.stop`; set by `--agent policy`)"""
         self.stats: Counter[str] = Counter()
         self.log = StepLog()
         self._episode_reasons: Counter[str] = Counter()

@@ -22,6 +22,14 @@ from xgx.exploit.module import ExploitRules, exploit_config
 from xgx.exploit.switch import SwitchConfig
 from xgx.policy.actor_critic import RecurrentActorCritic
 from xgx.policy.objectnav_net import PolicyConfig, build_objectnav_policy
+from xgx.policy.stop import (
+    StopOwner,
+    StopOwnerError,
+    check_stop_owner,
+    explorer_may_stop,
+    forbidden_actions,
+    owner_of,
+)
 from xgx.utils.checkpoint import CheckpointError, read_checkpoint
 from xgx.utils.device import Device, resolve_device
 from xgx.utils.seeding import episode_seed
@@ -43,10 +51,18 @@ def policy_config_from_dict(d: dict[str, Any]) -> PolicyConfig:
 
 
 def load_policy(
-    path: str | Path, device: torch.device | str = "cpu"
+    path: str | Path,
+    device: torch.device | str = "cpu",
+    stop_owner: str | None = None,
+    convert_stop: bool = False,
 ) -> tuple[RecurrentActorCritic, PolicyConfig]:
-    """The policy of a checkpoint (IL or RL, written on any device), on `device`, in eval mode."""
+    """The policy of a checkpoint (IL or RL, written on any device), on `device`, in eval mode,
+    under `stop_owner` (None: the one it was trained with; another one only with
+    `convert_stop`, else `StopOwnerError`): under `exploit` its STOP logit is -inf."""
     state = read_checkpoint(Path(path), required={"model", "policy_config"})
+    owner = check_stop_owner(
+        owner_of(state), stop_owner or owner_of(state), convert_stop, str(path)
+    )
     cfg = policy_config_from_dict(state["policy_config"])
     policy = build_objectnav_policy(cfg)
     try:
@@ -54,8 +70,14 @@ def load_policy(
     except RuntimeError as exc:
         first = str(exc).splitlines()[0]
         raise CheckpointError(f"checkpoint {path} does not fit its policy config: {first}") from exc
+    policy.forbid_actions(forbidden_actions(owner))
     policy.to(device).eval()
     return policy, cfg
+
+
+def checkpoint_stop_owner(path: str | Path) -> StopOwner:
+    """The `stop_owner` a checkpoint was trained with (`xgx.policy.stop.owner_of`)."""
+    return owner_of(read_checkpoint(Path(path), required={"model"}))
 
 
 def export_policy(checkpoint: str | Path, out: str | Path) -> Path:
@@ -65,7 +87,7 @@ def export_policy(checkpoint: str | Path, out: str | Path) -> Path:
     from xgx.utils.hashing import file_sha256
 
     state = read_checkpoint(Path(checkpoint), required={"model", "policy_config"})
-    keep = ("kind", "version", "policy_config", "model", "train_config", "progress")
+    keep = ("kind", "version", "policy_config", "model", "train_config", "progress", "stop_owner")
     slim = {k: state[k] for k in keep if k in state}
     slim["exported_from"] = str(checkpoint)
     slim["exported_from_sha256"] = file_sha256(checkpoint)
@@ -83,11 +105,11 @@ class PolicyExplorer:
         policy: RecurrentActorCritic,
         deterministic: bool = False,
         seed: int = 0,
-        allow_stop: bool = True,
     ) -> None:
         self.policy = policy
         self.deterministic = deterministic
-        self.allow_stop = allow_stop
+        self.stop_owner: str | None = None
+        """who may call STOP (`xgx.policy.stop`); the policy's head masks what it forbids"""
         self.seed = seed
         self.generator = torch.Generator().manual_seed(seed)
         self.reset()
@@ -110,9 +132,6 @@ class PolicyExplorer:
         logits, _, self.hidden = self.policy.forward_step(
             batch, self.hidden, self.start, self.prev_action
         )
-        if not self.allow_stop:  # STOP is the exploit module's alone
-            logits = logits.clone()
-            logits[0, 0] = -torch.inf
         probs = torch.softmax(logits[0], -1).cpu()  # sampled on the CPU, whatever the device
         self.last_probs = probs.numpy()
         if self.deterministic:
@@ -137,7 +156,9 @@ def policy_agent(
     seed: int = 0,
     delta_m: float = 2.5,
     policy: RecurrentActorCritic | None = None,
-    explorer_stop: bool = True,
+    explorer_stop: bool | None = None,
+    stop_owner: StopOwner | None = None,
+    convert_stop: bool = False,
     threads: int = 1,
     segmenter: str | None = None,
     threshold: float = 0.5,
@@ -147,22 +168,39 @@ def policy_agent(
 ) -> PolicyExplorer | CompositeAgent:
     """`--agent policy`: options `checkpoint` (path), `exploit` (decomposition at inference),
     `deterministic` (argmax), `seed` (sampling), `delta_m` (the switch distance),
-    `explorer_stop` (false: with the exploit module, only it may call STOP; the frontier
-    expert's demonstrations stop that way), `threads` (torch CPU threads: one step of one
+    `stop_owner` (who may call STOP, `xgx.policy.stop`; default: the one the checkpoint was
+    trained with; another one is an error unless `convert_stop=true`), `explorer_stop` (false:
+    the conversion to `stop_owner=exploit`, only the exploit module stops, as the frontier
+    expert's demonstrations do; true: the explorer may stop, an error on a checkpoint trained
+    with `exploit`), `threads` (torch CPU threads: one step of one
     environment gains nothing from more, and several evaluations side by side lose a lot),
     `segmenter` (with `exploit`: the switch and the exploit module see the goal through this
     learned segmenter checkpoint, or an external `module:factory`, instead of the simulator's
     labels; `threshold` and `min_component_pixels` as `xgx segmenter eval`), `exploit_rules`
     ('default' or 'paper': `xgx.exploit.module.exploit_config`), `device` (where the policy
     runs: cpu, cuda or auto; `xgx eval --device` sets it; a policy passed in stays where it is)."""
+    if explorer_stop is False:
+        if stop_owner not in (None, "exploit"):
+            raise ValueError(f"explorer_stop=false contradicts stop_owner={stop_owner}")
+        stop_owner, convert_stop = "exploit", True
     if policy is None:  # the `xgx eval` path; a trainer passing its policy keeps its threads
         torch.set_num_threads(int(threads))
         if checkpoint is None:
             raise ValueError("--agent policy needs --agent-option checkpoint=PATH")
-        policy, _ = load_policy(checkpoint, resolve_device(device))
-    explorer = PolicyExplorer(
-        policy, deterministic=deterministic, seed=seed, allow_stop=explorer_stop or not exploit
-    )
+        policy, _ = load_policy(checkpoint, resolve_device(device), stop_owner, convert_stop)
+    elif stop_owner is not None:
+        policy.forbid_actions(forbidden_actions(stop_owner))
+    owner = stop_owner or ("exploit" if policy.forbidden_actions else "explorer")
+    if checkpoint is not None and stop_owner is None:
+        owner = checkpoint_stop_owner(checkpoint)
+    if explorer_stop is True and not explorer_may_stop(owner):
+        raise StopOwnerError(
+            f"explorer_stop=true: {checkpoint or 'the policy'} has no STOP (stop_owner={owner})"
+        )
+    if not exploit and not explorer_may_stop(owner):
+        raise ValueError(f"stop_owner={owner}: only the exploit module stops, so exploit=true")
+    explorer = PolicyExplorer(policy, deterministic=deterministic, seed=seed)
+    explorer.stop_owner = owner
     if not exploit:
         if segmenter is not None:
             raise ValueError(
@@ -174,7 +212,7 @@ def policy_agent(
         from xgx.perception.external import load_segmenter
 
         goal_source = load_segmenter(segmenter, threshold, min_component_pixels)
-    return CompositeAgent(
+    agent = CompositeAgent(
         explorer,
         camera_of(env),
         SwitchConfig(delta_m=delta_m),
@@ -183,3 +221,5 @@ def policy_agent(
         tilt=tilt_of(env),
         task=task_of(env),
     )
+    agent.stop_owner = owner
+    return agent

@@ -47,11 +47,13 @@ def bc_loss(
 ) -> tuple[torch.Tensor, dict[str, float]]:
     """Weighted cross-entropy of expert `actions` (T, N) under `logits` (T, N, A).
 
-    `weights` (T, N) are the inflection weights, 0 on padding. Returns the loss and stats:
-    `loss`, `accuracy` (argmax == expert on real steps), `inflection_accuracy`.
+    `weights` (T, N) are the inflection weights, 0 on padding and on steps that are no target
+    (whose cross-entropy may be infinite: an action the head forbids). Returns the loss and
+    stats: `loss`, `accuracy` (argmax == expert on weighted steps), `inflection_accuracy`.
     """
-    ce = F.cross_entropy(logits.flatten(0, 1), actions.flatten(), reduction="none")
     w = weights.flatten()
+    ce = F.cross_entropy(logits.flatten(0, 1), actions.flatten(), reduction="none")
+    ce = torch.where(w > 0, ce, torch.zeros_like(ce))
     loss = (ce * w).sum() / w.sum().clamp_min(1e-8)
     with torch.no_grad():
         real = w > 0

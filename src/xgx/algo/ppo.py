@@ -14,7 +14,11 @@ chose the action, the deterministic exploit module (mu(a_t|s_t) = 1, log 0): the
 teacher step is then pi_theta(a_t|s_t) itself, the importance weight of an off-policy sample,
 which stays in (0, 1] and cannot explode when the explorer gave the teacher's action a tiny
 probability. `mask_teacher` removes teacher steps from the policy loss with a real boolean mask
-(their values and advantages still train the critic and flow through GAE).
+(their values and advantages still train the critic and flow through GAE);
+`unlearned_teacher_actions` removes only the teacher steps executing those actions (ObjectNav's
+STOP under `stop_owner` `no_teacher_stop` or `exploit`, `xgx.policy.stop`). A step whose
+log-probability is -inf (an action the head forbids, `RecurrentActorCritic.forbid_actions`) must
+be outside the policy loss; its ratio counts as 1 in the statistics.
 
 `approx_kl` estimates KL(pi_old || pi_theta) only on steps sampled from pi_old, so besides the
 standard stat over all steps it is split into explorer steps (`explore_approx_kl`) and teacher
@@ -84,10 +88,14 @@ def ppo_loss(
     `policy_mask` (bool) selects the steps that enter the policy loss; the value loss and the
     entropy use every step. Returns the scalar loss and detached stats.
     """
-    log_ratio = new_logprobs - old_logprobs
+    # a forbidden action's log-probability is -inf under both policies: ratio 1, and the step
+    # must be masked (checked by `ppo_update`)
+    finite = torch.isfinite(new_logprobs) & torch.isfinite(old_logprobs)
+    log_ratio = torch.where(finite, new_logprobs - old_logprobs, torch.zeros_like(new_logprobs))
     ratio = log_ratio.exp()
     surrogate = torch.min(ratio * advantages, ratio.clamp(1 - cfg.clip, 1 + cfg.clip) * advantages)
     weight = policy_mask.to(surrogate.dtype)
+    surrogate = torch.where(policy_mask, surrogate, torch.zeros_like(surrogate))
     policy_loss = -(surrogate * weight).sum() / weight.sum().clamp(min=1.0)
 
     if cfg.clip_value_loss:
@@ -137,8 +145,12 @@ def ppo_update(
     cfg: PPOConfig,
     generator: torch.Generator | None = None,
     sync: GradientSync | None = None,
+    unlearned_teacher_actions: tuple[int, ...] = (),
 ) -> dict[str, float]:
     """GAE then `cfg.epochs` passes of recurrent minibatches; returns mean stats.
+
+    Teacher steps executing one of `unlearned_teacher_actions` leave the policy loss (see the
+    module docstring); `policy_fraction` is the fraction of steps left in it.
 
     With `sync` (multi-process training) advantages are normalised with the statistics of all
     processes' rollouts and gradients are averaged over processes after each backward pass,
@@ -167,6 +179,16 @@ def ppo_update(
             storage.teacher, torch.zeros_like(storage.logprobs), storage.logprobs
         )
     policy_mask = ~storage.teacher if cfg.mask_teacher else torch.ones_like(storage.teacher)
+    if unlearned_teacher_actions:
+        unlearned = torch.isin(
+            storage.actions, torch.tensor(unlearned_teacher_actions, device=storage.actions.device)
+        )
+        policy_mask = policy_mask & ~(storage.teacher & unlearned)
+    if not bool(torch.isfinite(old_logprobs[policy_mask]).all()):
+        raise ValueError(
+            "ppo_update: a step in the policy loss has log-probability -inf (an action the "
+            "policy forbids was executed and is not masked: see unlearned_teacher_actions)"
+        )
     values_old = storage.values[:-1]
 
     sums: dict[str, float] = {}
@@ -210,7 +232,9 @@ def ppo_update(
             count += 1
             teach = storage.teacher[:, idx]
             with torch.no_grad():
-                log_ratio = new_logprobs.detach() - old_logprobs[:, idx]
+                new_d, old_d = new_logprobs.detach(), old_logprobs[:, idx]
+                finite = torch.isfinite(new_d) & torch.isfinite(old_d)
+                log_ratio = torch.where(finite, new_d - old_d, torch.zeros_like(new_d))
                 k3 = (log_ratio.exp() - 1) - log_ratio
                 clipped = ((log_ratio.exp() - 1).abs() > cfg.clip).float()
                 teacher_kl.append(_masked_mean(k3, teach))
@@ -223,6 +247,7 @@ def ppo_update(
     out["lr"] = float(optimizer.param_groups[0]["lr"])
     out["explained_variance"] = explained_variance(values_old.flatten(), returns.flatten())
     out["teacher_fraction"] = float(storage.teacher.float().mean())
+    out["policy_fraction"] = float(policy_mask.float().mean())
     out["teacher_approx_kl"] = _nanmean(teacher_kl)
     out["teacher_clipfrac"] = _nanmean(teacher_clip)
     out["explore_approx_kl"] = _nanmean(explore_kl)

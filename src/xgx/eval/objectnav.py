@@ -290,6 +290,8 @@ def evaluate_into(
     short by a kill is dropped) and the others run, each from its own random stream, as in an
     uninterrupted run. SIGINT/SIGTERM stop after the current episode."""
     facts = run_facts(cfg, options, dataset_path)
+    # who may call STOP (`xgx.policy.stop`; None: an agent without the choice, e.g. frontier)
+    facts["stop_owner"] = getattr(agent, "stop_owner", None)
     jsonl_path = run.path / "episodes.jsonl"
     done: list[dict[str, Any]] = []
     if run.resume is not None and (run.path / "config.yaml").exists():

@@ -12,6 +12,11 @@ encoder may split off the part of its work that has no weights as `prepare(obs)`
 HWC images to the network's float CHW input): `RecurrentActorCritic.prepare` runs it once per
 observation, rollouts store what it returns, and the encoder takes raw or prepared batches
 alike, so the learner does not redo it in every epoch.
+
+`forbid_actions(ids)` sets those actions' logits to -inf in every forward pass (their
+probability is exactly 0 when sampling, in `evaluate_actions` and at inference): ObjectNav's
+`stop_owner=exploit` (`xgx.policy.stop`). The set is not part of the state dict; checkpoints
+record the ownership that implies it.
 """
 
 from __future__ import annotations
@@ -65,6 +70,30 @@ class RecurrentActorCritic(nn.Module):
         nn.init.zeros_(self.actor.bias)
         nn.init.orthogonal_(self.critic.weight, gain=1.0)
         nn.init.zeros_(self.critic.bias)
+        self.register_buffer(
+            "forbidden", torch.zeros(num_actions, dtype=torch.bool), persistent=False
+        )
+        self.forbidden: torch.Tensor
+        self._any_forbidden = False
+
+    def forbid_actions(self, actions: tuple[int, ...] | list[int]) -> None:
+        """Exactly these actions get logit -inf from now on (an empty list allows every one)."""
+        mask = torch.zeros(self.num_actions, dtype=torch.bool, device=self.forbidden.device)
+        mask[list(actions)] = True
+        if bool(mask.all()):
+            raise ValueError("forbid_actions: at least one action must stay allowed")
+        self.forbidden = mask
+        self._any_forbidden = bool(mask.any())
+
+    @property
+    def forbidden_actions(self) -> tuple[int, ...]:
+        return tuple(int(a) for a in self.forbidden.nonzero().flatten().tolist())
+
+    def _logits(self, core: torch.Tensor) -> torch.Tensor:
+        logits = self.actor(core)
+        if self._any_forbidden:
+            logits = logits.masked_fill(self.forbidden, -torch.inf)
+        return logits
 
     def initial_hidden(self, num_envs: int) -> torch.Tensor:
         """Zero recurrent state, (N, num_layers, hidden_size), on the policy's device."""
@@ -112,7 +141,7 @@ class RecurrentActorCritic(nn.Module):
             out, h = self.gru(x[a:b], h * keep)
             outputs.append(out)
         core = torch.cat(outputs, dim=0)
-        return self.actor(core), self.critic(core).squeeze(-1), h.transpose(0, 1)
+        return self._logits(core), self.critic(core).squeeze(-1), h.transpose(0, 1)
 
     def forward_step(
         self,

@@ -16,6 +16,7 @@ chunks written so far. Each chunk (numpy, compressed):
 | `gps` | float32 (S, 2) | metres (Habitat convention) |
 | `compass` | float32 (S,) | radians |
 | `action` | uint8 (S,) | the expert's action (Habitat ids) |
+| `teacher` | bool (S,) | the action was the exploit module's (a composite expert in its exploit phase; absent in recordings made before it was added) |
 | `episode_index`, `episode_len`, `objectgoal` | int32 (E,) | per episode, in order |
 | `success`, `spl` | float32 (E,) | the expert's result |
 
@@ -97,6 +98,8 @@ class Demos:
     """int64 (E,)"""
     episode_index: np.ndarray
     """int64 (E,) index in the dataset file"""
+    teacher: np.ndarray | None = None
+    """bool (S,): the expert's exploit module chose the action (None: not recorded)"""
 
     @property
     def num_steps(self) -> int:
@@ -125,6 +128,7 @@ class Demos:
             starts,
             lens,
             self.episode_index[episodes],
+            None if self.teacher is None else self.teacher[steps],
         )
 
 
@@ -180,9 +184,10 @@ def record_episode(env: Any, agent: Any, index: int) -> dict[str, Any]:
     """Run the expert on episode `index`; the observations before each action and the actions."""
     obs, _ = env.reset(options={"episode_index": index})
     agent.reset()
-    rgb, depth, gps, compass, actions = [], [], [], [], []
+    rgb, depth, gps, compass, actions, teacher = [], [], [], [], [], []
     while True:
         action = int(agent.act(obs))
+        teacher.append(bool(getattr(agent, "teacher", False)))
         rgb.append(obs["rgb"])
         depth.append(np.round(np.asarray(obs["depth"])[..., 0] * 1000.0).astype(np.uint16))
         gps.append(obs["gps"])
@@ -198,6 +203,7 @@ def record_episode(env: Any, agent: Any, index: int) -> dict[str, Any]:
         "gps": np.asarray(gps, dtype=np.float32),
         "compass": np.asarray(compass, dtype=np.float32),
         "action": np.asarray(actions, dtype=np.uint8),
+        "teacher": np.asarray(teacher, dtype=bool),
         "objectgoal": int(np.asarray(obs["objectgoal"]).reshape(-1)[0]),
         "success": float(metrics["success"]),
         "spl": float(metrics["spl"]),
@@ -208,7 +214,7 @@ def write_chunk(path: Path, episodes: list[tuple[int, dict[str, Any]]]) -> None:
     """Write episodes [(dataset index, record)] as one compressed chunk, atomically."""
     arrays: dict[str, np.ndarray] = {
         key: np.concatenate([r[key] for _, r in episodes])
-        for key in ("rgb", "depth_mm", "gps", "compass", "action")
+        for key in ("rgb", "depth_mm", "gps", "compass", "action", "teacher")
     }
     arrays["episode_index"] = np.asarray([i for i, _ in episodes], dtype=np.int32)
     arrays["episode_len"] = np.asarray([len(r["action"]) for _, r in episodes], dtype=np.int32)
@@ -412,6 +418,7 @@ def load_demos(
     parts: dict[str, list[np.ndarray]] = {
         k: [] for k in ("rgb", "depth", "gps", "compass", "goal", "action", "len", "index")
     }
+    teacher: list[np.ndarray] | None = []  # None once a chunk without teacher flags is read
     kept = 0
     for file in files:
         with np.load(file) as z:
@@ -438,6 +445,8 @@ def load_demos(
             parts["compass"].append(z["compass"][steps])
             parts["goal"].append(np.repeat(z["objectgoal"][keep], lens[keep]))
             parts["action"].append(z["action"][steps])
+            if teacher is not None:
+                teacher = teacher + [z["teacher"][steps]] if "teacher" in z.files else None
             parts["len"].append(lens[keep])
             parts["index"].append(z["episode_index"][keep].astype(np.int64))
             kept += int(keep.sum())
@@ -456,6 +465,7 @@ def load_demos(
         episode_start=(np.cumsum(lens) - lens).astype(np.int64),
         episode_len=lens,
         episode_index=np.concatenate(parts["index"]),
+        teacher=None if teacher is None else np.concatenate(teacher).astype(bool),
     )
 
 

@@ -39,6 +39,7 @@ from xgx.algo.imitation import (
 )
 from xgx.policy.actor_critic import RecurrentActorCritic
 from xgx.policy.objectnav_net import PolicyConfig, build_objectnav_policy
+from xgx.policy.stop import bc_step_mask, explorer_may_stop, forbidden_actions
 from xgx.train.demos import Demos, load_demos
 from xgx.train.il_config import (
     CHECKPOINT_KIND,
@@ -81,6 +82,7 @@ def batch(
         "prev_actions": torch.from_numpy(prev[idx]),
         "episode_start": torch.from_numpy(layout.episode_start[rows]),
         "weights": torch.from_numpy(np.where(valid, weights[idx], 0.0).astype(np.float32)),
+        "valid": torch.from_numpy(valid),
     }
     return {k: v.to(device) for k, v in tensors.items()}
 
@@ -205,6 +207,7 @@ def _train(cfg: ILConfig, run: RunDir, stop: StopFlag, device: torch.device) -> 
     pcfg = policy_config(cfg)
     torch.manual_seed(cfg.seed)  # before building: the initial weights come from the seed
     policy = build_objectnav_policy(pcfg).to(device)
+    policy.forbid_actions(forbidden_actions(cfg.stop_owner))
     optimizer = torch.optim.Adam(policy.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     state = State()
     curve: list[dict[str, float]] = []
@@ -230,6 +233,11 @@ def _train(cfg: ILConfig, run: RunDir, stop: StopFlag, device: torch.device) -> 
     coef = cfg.inflection_coef or inflection_coef(demos.action, episode_start_flags(demos))
     weights = inflection_weights(demos.action, episode_start_flags(demos), coef)
     val_weights = inflection_weights(val.action, episode_start_flags(val), coef)
+    # the STOP ownership's targets (`xgx.policy.stop`): the other steps keep weight 0
+    target = bc_step_mask(cfg.stop_owner, demos.action, demos.teacher, cfg.exploit_steps)
+    weights = np.where(target, weights, 0.0).astype(np.float32)
+    val_target = bc_step_mask(cfg.stop_owner, val.action, val.teacher, cfg.exploit_steps)
+    val_weights = np.where(val_target, val_weights, 0.0).astype(np.float32)
     prev = previous_actions(demos)
     info = {
         "train_episodes": demos.num_episodes,
@@ -237,6 +245,10 @@ def _train(cfg: ILConfig, run: RunDir, stop: StopFlag, device: torch.device) -> 
         "val_episodes": val.num_episodes,
         "inflection_coef": coef,
         "load_seconds": load_seconds,
+        "stop_owner": cfg.stop_owner,
+        "exploit_steps": cfg.exploit_steps,
+        "target_steps": int(target.sum()),
+        "teacher_steps": None if demos.teacher is None else int(demos.teacher.sum()),
     }
     _say(cfg, f"il: {json.dumps(info)}")
 
@@ -279,7 +291,7 @@ def _train(cfg: ILConfig, run: RunDir, stop: StopFlag, device: torch.device) -> 
         optimizer.step()
         state.update += 1
         state.chunk += 1
-        state.frames += int((b["weights"] > 0).sum())
+        state.frames += int((b["valid"]).sum())
         stats["grad_norm"] = float(grad_norm)
         window.append(stats)
         state.train_seconds = seconds_before + time.perf_counter() - t0
@@ -292,7 +304,7 @@ def _train(cfg: ILConfig, run: RunDir, stop: StopFlag, device: torch.device) -> 
                 (cfg.eval_every and state.update % cfg.eval_every == 0)
                 or state.update == total_updates
             ):
-                for exploit in (False, True):
+                for exploit in (False, True) if explorer_may_stop(cfg.stop_owner) else (True,):
                     row.update(closed_loop(policy, cfg, exploit, cfg.eval_episodes))
             curve.append(row)
             log_row(writer, row, int(row["frames"]), skip=("update", "frames", "epoch"))
@@ -362,6 +374,7 @@ def _save(
         curve=curve,
         hidden=hidden,
         info=info,
+        stop_owner=cfg.stop_owner,
     )
     return run.save(ckpt, state.update)
 

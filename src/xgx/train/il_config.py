@@ -6,6 +6,7 @@ from dataclasses import dataclass
 from typing import Literal
 
 from xgx.policy.objectnav_net import PRESETS, PolicyConfig
+from xgx.policy.stop import StopOwner
 from xgx.utils.config import ResumeArg, check_literals, require_fraction, require_positive
 from xgx.utils.device import Device
 
@@ -15,6 +16,8 @@ REQUIRED_KEYS = frozenset({"kind", "model", "optimizer", "state", "il_config"})
 # refers to, the architecture (compared through the policy config) and the random streams
 FIXED_ON_RESUME = (
     "preset",
+    "stop_owner",
+    "exploit_steps",
     "num_streams",
     "chunk_len",
     "val_fraction",
@@ -52,6 +55,13 @@ class ILConfig:
     """use at most this many (successful) demonstrations"""
     success_only: bool = True
     """train on the expert's successful episodes only"""
+    stop_owner: StopOwner = "explorer"
+    """who may call STOP (`xgx.policy.stop`): explorer (every expert step is a target),
+    no_teacher_stop (the expert's exploit-module STOPs are not) or exploit (no STOP target;
+    the head's STOP probability is 0)"""
+    exploit_steps: Literal["keep", "drop"] = "keep"
+    """with stop_owner=exploit: keep the expert's other exploit-module steps as targets, or
+    drop them (they stay in the sequences, with weight 0); needs recorded teacher flags"""
     val_every: int = 200
     """updates between held-out loss/accuracy measurements"""
     ckpt_every: int = 500

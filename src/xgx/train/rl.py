@@ -59,6 +59,7 @@ from xgx.algo.ppo import ppo_update
 from xgx.algo.rollout import Collector, Proposal, RolloutTimes, Transition
 from xgx.policy.actor_critic import RecurrentActorCritic
 from xgx.policy.objectnav_net import PolicyConfig
+from xgx.policy.stop import unlearned_teacher_actions
 from xgx.train.rl_config import (
     CHECKPOINT_KIND,
     ScheduleConfig,
@@ -113,6 +114,7 @@ def _make_env(cfg: TrainConfig, parent_pid: int) -> Callable[[], Any]:
             camera=cfg.env.camera,
             max_steps=cfg.env.max_episode_steps,
             episode_order="random",
+            scene_repeat_episodes=cfg.env.scene_repeat_episodes,
         )
         guided = GuidedObjectNav(
             StepSeconds(env, SIM_SECONDS),
@@ -283,6 +285,7 @@ def _train(
             cfg.ppo,
             torch.Generator().manual_seed(seed + u),
             group if group.active else None,
+            unlearned_teacher_actions=unlearned_teacher_actions(cfg.stop_owner),
         )
         collector.after_update(rollout)
         t2 = time.perf_counter()
@@ -334,6 +337,7 @@ def _train(
     summary = {
         "run_dir": str(run.path),
         "mode": cfg.mode,
+        "stop_owner": cfg.stop_owner,
         "updates": progress.update,
         "frames": progress.frames,
         "total_frames": total,
@@ -405,6 +409,7 @@ def _save(
         policy_config=asdict(pcfg),
         progress=asdict(progress),
         curve=curve,
+        stop_owner=cfg.stop_owner,
     )
     return run.save(state, progress.frames)
 

@@ -27,6 +27,7 @@ import tyro
 
 from xgx.algo.ppo import PPOConfig
 from xgx.exploit.module import ExploitRules
+from xgx.policy.stop import StopOwner
 from xgx.utils.config import (
     ResumeArg,
     check_literals,
@@ -57,6 +58,9 @@ class StartConfig:
     """start from this `xgx il` (or `xgx train`) checkpoint; none: a fresh `preset` policy"""
     preset: Preset = "cpu"
     """policy preset when not starting from a checkpoint"""
+    convert_stop: bool = False
+    """allow an IL checkpoint trained with another `stop_owner` (its STOP logit is masked or
+    unmasked; without this, a mismatch is an error)"""
 
 
 @dataclass
@@ -71,6 +75,10 @@ class EnvConfig:
     """camera preset: paper, 256, 128 or WxH"""
     max_episode_steps: int = 500
     """steps before an episode is truncated"""
+    scene_repeat_episodes: int = 8
+    """consecutive episodes an environment draws from one house (Habitat trains the same way:
+    its episode iterator groups by scene and switches after 10,000 steps); a house switch
+    costs a scene load and a compile, a repeat neither (`xgx bench train`)"""
 
 
 @dataclass
@@ -150,6 +158,9 @@ class TrainConfig:
 
     mode: Mode = "xgx"
     """xgx: the exploit module acts (teacher-forced) in exploit states; ppo: the policy alone"""
+    stop_owner: StopOwner = "explorer"
+    """who may call STOP (`xgx.policy.stop`): explorer (the paper), no_teacher_stop (teacher
+    STOP steps leave the policy loss) or exploit (the explorer's STOP probability is 0)"""
     start: tyro.conf.OmitArgPrefixes[StartConfig] = field(default_factory=StartConfig)
     env: tyro.conf.OmitArgPrefixes[EnvConfig] = field(default_factory=EnvConfig)
     rollout: tyro.conf.OmitArgPrefixes[RolloutConfig] = field(default_factory=RolloutConfig)
@@ -162,7 +173,16 @@ class TrainConfig:
 
 # settings a resumed run may not change (compared by name with the checkpoint's config): the
 # policy's origin and architecture, what it observes, who teaches it, and its random streams
-FIXED_ON_RESUME = ("mode", "il_checkpoint", "preset", "camera", "delta_m", "exploit_rules", "seed")
+FIXED_ON_RESUME = (
+    "mode",
+    "stop_owner",
+    "il_checkpoint",
+    "preset",
+    "camera",
+    "delta_m",
+    "exploit_rules",
+    "seed",
+)
 
 
 def validate(cfg: TrainConfig) -> TrainConfig:

@@ -13,6 +13,7 @@ from typing import Any, TypeVar
 from xgx.algo.distributed import Distributed
 from xgx.policy.actor_critic import RecurrentActorCritic
 from xgx.policy.objectnav_net import PRESETS, PolicyConfig, build_objectnav_policy
+from xgx.policy.stop import forbidden_actions
 from xgx.train.rl_config import CHECKPOINT_KIND, FIXED_ON_RESUME, TrainConfig
 from xgx.utils.checkpoint import CheckpointError, fixed_on_resume
 from xgx.utils.runs import RunDir, RunDirError
@@ -21,13 +22,19 @@ REQUIRED_KEYS = frozenset({"kind", "model", "optimizer", "progress", "train_conf
 
 
 def load_start(cfg: TrainConfig) -> tuple[RecurrentActorCritic, PolicyConfig]:
-    """The policy a new run starts from: the IL checkpoint's, or a fresh preset one."""
+    """The policy a new run starts from: the IL checkpoint's, or a fresh preset one, with the
+    run's STOP ownership (an IL checkpoint trained with another one needs `convert_stop`)."""
     from xgx.agents.policy_agent import load_policy
 
     if cfg.start.il_checkpoint is None:
         pcfg = PRESETS[cfg.start.preset]()
-        return build_objectnav_policy(pcfg), pcfg
-    return load_policy(cfg.start.il_checkpoint)
+        policy = build_objectnav_policy(pcfg)
+    else:
+        policy, pcfg = load_policy(
+            cfg.start.il_checkpoint, stop_owner=cfg.stop_owner, convert_stop=cfg.start.convert_stop
+        )
+    policy.forbid_actions(forbidden_actions(cfg.stop_owner))
+    return policy, pcfg
 
 
 def check_resumable(state: dict[str, Any], cfg: TrainConfig, path: Path) -> None:
@@ -92,7 +99,9 @@ def open_run(
         from xgx.agents.policy_agent import policy_config_from_dict
 
         pcfg = policy_config_from_dict(state["policy_config"])
-        return run, build_objectnav_policy(pcfg), pcfg, state
+        policy = build_objectnav_policy(pcfg)
+        policy.forbid_actions(forbidden_actions(cfg.stop_owner))
+        return run, policy, pcfg, state
     except BaseException:
         run.close()
         raise

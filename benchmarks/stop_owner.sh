@@ -1,0 +1,90 @@
+#!/usr/bin/env bash
+# STOP ownership through imitation and RL (issue 21), from the repo root on 2 CPU cores. Every
+# stage resumes (demonstration chunks, IL and RL checkpoints, evaluation folders): rerun the
+# same stage to continue where it stopped. Results: results/objectnav/stop_owner/.
+#   benchmarks/stop_owner.sh demos       # frontier demonstrations with teacher flags (~30 min)
+#   benchmarks/stop_owner.sh il          # behaviour cloning: explorer, exploit keep / drop
+#   benchmarks/stop_owner.sh eval-il     # the IL agents on the 400 val episodes
+#   benchmarks/stop_owner.sh screen NAME # one RL screening run (see SCREEN below), 2 processes
+#   benchmarks/stop_owner.sh eval-screen NAME
+set -euo pipefail
+cd "$(dirname "$0")/.."
+export MUJOCO_GL=egl
+XGX=.venv/bin/xgx
+DATA=data/objectnav/train_demos_g6_520x5.json.gz
+DEMOS=runs/demos/frontier_train_v2
+OUT=results/objectnav/stop_owner
+mkdir -p "$OUT"
+
+demos() {
+  # 2,600 training episodes of 520 training houses; the frontier expert (ground-truth semantics,
+  # the exploit module's current default rules, 128x128) on the first 2,320
+  [ -f "$DATA" ] || $XGX dataset make --split train --houses 520 --episodes-per-house 5 --out "$DATA"
+  $XGX demos --expert frontier --dataset "$DATA" --camera 128 --episodes 2320 \
+    --out-dir "$DEMOS" --jobs 2
+}
+
+il_one() {  # name stop_owner exploit_steps threads
+  $XGX il --demos "$DEMOS" --run-dir "runs/il/v2_$1" --epochs 10 --threads "$4" \
+    --stop-owner "$2" --exploit-steps "$3" --no-progress --resume >"$OUT/il_$1.json"
+  cp "runs/il/v2_$1/curve.csv" "$OUT/il_$1_curve.csv"
+}
+
+il() {
+  # the paper's BC (every expert step a target: the common start of the RL runs), and BC with
+  # no STOP in the explorer's head, keeping or dropping the expert's exploit-module steps;
+  # two at a time (one thread each), the third with both threads
+  il_one explorer explorer keep 1 &
+  il_one exploit_keep exploit keep 1 &
+  wait
+  il_one exploit_drop exploit drop 2
+}
+
+ev() {  # name checkpoint options...
+  local name=$1 ckpt=$2
+  shift 2
+  $XGX eval --agent policy --agent-option checkpoint="$ckpt" exploit=true "$@" \
+    --split val --episodes 400 --camera 128 --jobs 2 --no-progress --resume \
+    --out-dir "runs/eval/stop_owner_$name" --json >"$OUT/eval_$name.json"
+}
+
+eval_il() {
+  ev il_explorer runs/il/v2_explorer/latest.pt
+  ev il_explorer_as_exploit runs/il/v2_explorer/latest.pt stop_owner=exploit convert_stop=true
+  ev il_exploit_keep runs/il/v2_exploit_keep/latest.pt
+  ev il_exploit_drop runs/il/v2_exploit_drop/latest.pt
+}
+
+# the screening runs at the old budget (384k frames), all from the paper-BC start: NAME ->
+# mode stop_owner teacher_logprob
+declare -A SCREEN=(
+  [xgx_explorer_executed]="xgx explorer executed"
+  [xgx_explorer_behaviour]="xgx explorer behaviour"
+  [xgx_noteacherstop_executed]="xgx no_teacher_stop executed"
+  [xgx_noteacherstop_behaviour]="xgx no_teacher_stop behaviour"
+  [xgx_exploit_executed]="xgx exploit executed"
+  [xgx_exploit_behaviour]="xgx exploit behaviour"
+  [ppo_explorer]="ppo explorer executed"
+)
+
+screen() {  # name
+  read -r mode owner logprob <<<"${SCREEN[$1]}"
+  OMP_NUM_THREADS=1 .venv/bin/torchrun --nproc_per_node=2 --master_port=29533 -m xgx.cli train \
+    --config configs/screen_stop_owner.yaml --mode "$mode" --stop-owner "$owner" --convert-stop \
+    --ppo.teacher-logprob "$logprob" --run-dir "runs/train/screen_$1" --no-progress --resume \
+    >"$OUT/train_screen_$1.json"
+  cp "runs/train/screen_$1/curve.csv" "$OUT/curve_screen_$1.csv"
+}
+
+eval_screen() {  # name: with the exploit module, under the run's own ownership
+  ev "screen_$1" "runs/train/screen_$1/latest.pt"
+}
+
+case "${1:-}" in
+  demos) demos ;;
+  il) il ;;
+  eval-il) eval_il ;;
+  screen) screen "$2" ;;
+  eval-screen) eval_screen "$2" ;;
+  *) sed -n 2,9p "$0"; exit 2 ;;
+esac

@@ -1,0 +1,34 @@
+# RL screening of STOP ownership and the teacher ratio (issue 21), at the old budget (384k
+# frames) from the common IL start (behaviour cloning with stop_owner=explorer on the
+# demonstrations of benchmarks/stop_owner.sh). Groups as `xgx.train.rl_config.TrainConfig`;
+# benchmarks/stop_owner.sh sets the mode, stop_owner, teacher_logprob and run folder by flags.
+# Two processes (torchrun) x 4 envs in-process x 64 steps = 512 frames per update, as the
+# runs behind results/objectnav/finetune/ (one process x 8 envs).
+mode: xgx
+start:
+  il_checkpoint: runs/il/v2_explorer/latest.pt
+env:
+  split: train
+  camera: "128"
+rollout:
+  num_envs: 4
+  vector: sync
+  rollout_steps: 64
+schedule:
+  total_frames: 384000
+  actor_lr: 2.5e-5
+  critic_warmup_updates: 60
+  actor_ramp_updates: 60
+exploit:
+  delta_m: 2.5
+  exploit_rules: default
+run:
+  ckpt_every: 10
+  threads: 1
+ppo:
+  epochs: 2
+  num_minibatches: 2
+  lr: 2.5e-4
+  clip: 0.2
+  entropy_coef: 1.0e-4
+  max_grad_norm: 0.2
