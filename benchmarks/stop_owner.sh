@@ -5,8 +5,9 @@
 #   benchmarks/stop_owner.sh demos       # frontier demonstrations with teacher flags (~30 min)
 #   benchmarks/stop_owner.sh il          # behaviour cloning: explorer, exploit keep / drop
 #   benchmarks/stop_owner.sh eval-il     # the IL agents on the 400 val episodes
-#   benchmarks/stop_owner.sh screen NAME # one RL screening run (see SCREEN below), 2 processes
-#   benchmarks/stop_owner.sh eval-screen NAME
+#   benchmarks/stop_owner.sh screen NAME # one RL screening run (see SCREEN below), 2 processes,
+#                                        # then its evaluation on the 400 val episodes
+#   benchmarks/stop_owner.sh screen-all  # every screening run, in SCREEN_ORDER
 set -euo pipefail
 cd "$(dirname "$0")/.."
 export MUJOCO_GL=egl
@@ -21,7 +22,7 @@ demos() {
   # the exploit module's current default rules, 128x128) on the first 2,320
   [ -f "$DATA" ] || $XGX dataset make --split train --houses 520 --episodes-per-house 5 --out "$DATA"
   $XGX demos --expert frontier --dataset "$DATA" --camera 128 --episodes 2320 \
-    --out-dir "$DEMOS" --jobs 2
+    --out-dir "$DEMOS" --jobs 2 --no-progress >"$OUT/demos.json"
 }
 
 il_one() {  # name stop_owner exploit_steps threads
@@ -80,11 +81,18 @@ eval_screen() {  # name: with the exploit module, under the run's own ownership
   ev "screen_$1" "runs/train/screen_$1/latest.pt"
 }
 
+screen_all() {
+  for name in xgx_exploit_behaviour xgx_explorer_executed xgx_exploit_executed xgx_explorer_behaviour xgx_noteacherstop_behaviour xgx_noteacherstop_executed ppo_explorer; do
+    screen "$name"
+    eval_screen "$name"
+  done
+}
+
 case "${1:-}" in
   demos) demos ;;
   il) il ;;
   eval-il) eval_il ;;
-  screen) screen "$2" ;;
-  eval-screen) eval_screen "$2" ;;
-  *) sed -n 2,9p "$0"; exit 2 ;;
+  screen) screen "$2"; eval_screen "$2" ;;
+  screen-all) screen_all ;;
+  *) sed -n 2,10p "$0"; exit 2 ;;
 esac

@@ -127,6 +127,8 @@ def _run(
             words = _words(statement)
             while words and words[-1] == "&":
                 words.pop()
+            if words and re.fullmatch(r"[\w|*-]+\)", words[0]):  # a case branch: `stage) call`
+                words = words[1:]
             if not words:
                 continue
             if words[0] == "local":
@@ -280,9 +282,18 @@ def test_a_new_unnamed_file_is_caught(tmp_path: Path) -> None:
         "  xgx segmenter eval --threshold $t --out $OUT/seg$t.json\n"
         "done\n"
         "# and the tables: results/rows/table.{md,json}\n"
+        "stage() {\n"
+        "  for k in x y; do\n"
+        '    run "$k"\n'
+        "  done\n"
+        "}\n"
+        'case "$1" in\n'
+        "  stages) stage ;;\n"
+        "esac\n"
     )
     named = named_by_scripts(tmp_path)
     ok = [f"results/rows/{n}" for n in ("a.json", "b.json", "seg0.5.json", "seg0.9.json")]
+    ok += ["results/rows/x.json", "results/rows/y.json"]  # through the case branch
     ok += ["results/rows/table.md", "results/rows/table.json"]
     new = ["results/rows/c.json", "results/rows/seg0.7.json", "results/rows/table.csv"]
     assert orphans(ok + new, named, []) == sorted(new)

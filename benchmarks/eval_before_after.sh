@@ -1,0 +1,36 @@
+#!/usr/bin/env bash
+# Issue 17: the shipped XGX agent (paper rules, the benchmark's XGX row) on the 400 val episodes
+# with `xgx eval --jobs 2`, at BASE (default 0718692, before this round's reset and coverage
+# changes; from a git worktree) and at this checkout, back to back: wall time of each and
+# per-episode equality (benchmarks/compare_episodes.py; traces compared too). Run on an idle
+# machine; about 5 minutes. Writes results/objectnav/eval_before_after.json.
+#   benchmarks/eval_before_after.sh [BASE]
+set -euo pipefail
+cd "$(dirname "$0")/.."
+export MUJOCO_GL=egl
+BASE=${1:-0718692}
+VAL=data/objectnav/val_g6_100x4.json.gz
+[ -f "$VAL" ] || .venv/bin/xgx dataset make --split val --houses 100 --episodes-per-house 4 --out "$VAL"
+tmp=$(mktemp -d)
+trap 'git worktree remove --force "$tmp/base" >/dev/null 2>&1 || true; rm -rf "$tmp"' EXIT
+git worktree add --detach "$tmp/base" "$BASE" >/dev/null 2>&1
+ARGS=(eval --agent policy --agent-option checkpoint="$PWD/results/objectnav/xgx_cpu.pt" exploit=true
+  exploit_rules=paper --dataset "$PWD/$VAL" --episodes 400 --camera 128 --no-progress --json --trace
+  --jobs 2 --overwrite)
+(cd "$tmp/base" && PYTHONPATH="$tmp/base/src" "$OLDPWD/.venv/bin/python" -m xgx.cli "${ARGS[@]}" \
+  --out-dir "$tmp/eval_base" > /dev/null)
+.venv/bin/xgx "${ARGS[@]}" --out-dir runs/eval/xgx_val400_head > /dev/null
+.venv/bin/python - "$tmp/eval_base" runs/eval/xgx_val400_head "$BASE" "$(git rev-parse --short HEAD)" \
+  > results/objectnav/eval_before_after.json <<'PY'
+import json, subprocess, sys
+base, head, base_rev, head_rev = sys.argv[1:]
+def summary(path):
+    d = json.load(open(f"{path}/summary.json"))
+    return {k: d[k] for k in ("episodes", "jobs", "seconds", "success", "success_ci95", "spl", "spl_ci95") if k in d}
+same = subprocess.run([sys.executable, "benchmarks/compare_episodes.py", f"{base}/episodes.jsonl",
+                       f"{head}/episodes.jsonl"], capture_output=True, text=True, check=True)
+print(json.dumps({"command": f"benchmarks/eval_before_after.sh {base_rev}", "base": base_rev, "head": head_rev,
+                  "base_eval": summary(base), "head_eval": summary(head),
+                  "per_episode": json.loads(same.stdout)}, indent=1))
+PY
+cat results/objectnav/eval_before_after.json
