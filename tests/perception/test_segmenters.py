@@ -99,3 +99,22 @@ def test_small_components_are_dropped_per_category() -> None:
     assert (out[0:2, 0] == -1).all() and (out[4:8, 4:8] == 3).all() and (out[0:3, 5:8] == 1).all()
     assert (drop_small_components(m, 10)[0:3, 5:8] == -1).all()
     assert np.array_equal(drop_small_components(m, 0), m)
+
+
+def test_learned_goal_probability_is_the_goal_class_softmax() -> None:
+    """What the goal evidence reads from the learned segmenter: P(goal) per pixel."""
+    import torch
+
+    from xgx.perception.interface import goal_confidence
+    from xgx.perception.model import ModelConfig, RedNetLite
+
+    torch.manual_seed(0)
+    seg = LearnedSegmenter(RedNetLite(ModelConfig()), (32, 32))
+    rng = np.random.default_rng(0)
+    rgb = rng.integers(0, 256, (32, 32, 3), dtype=np.uint8)
+    depth = rng.uniform(0.5, 4.0, (32, 32, 1)).astype(np.float32)
+    p = goal_confidence(seg, rgb, depth, 3)
+    probs = seg.probabilities(rgb, depth)[0].numpy()
+    assert p.dtype == np.float32 and p.shape == (32, 32)
+    assert np.allclose(p, probs[4]) and not np.allclose(p, probs[3])  # class 4 is category 3
+    assert GroundTruthSegmenter.label_confidence == 1.0  # the ground truth is certain

@@ -5,9 +5,11 @@ exploit steps included, DESIGN section 6), the switch decides the phase from the
 depth, and in the exploit phase the exploit module's action replaces the explorer's unless the
 module returns None (counted as a fallback). The goal mask comes from a segmenter
 (`predict(rgb, depth) -> (H, W) category ids, -1 other`) or, by default, from the ground-truth
-`semantic` observation. Camera tilt is tracked from the executed look_up / look_down actions
-(the robot knows its own commands). Works with any explorer with `reset()` and `act(obs)`;
-an explorer that has `observe(action)` is told the executed action.
+`semantic` observation. A segmenter's goal pixels count only once the goal evidence
+(`xgx.exploit.evidence`, `EvidenceConfig`) confirms their cells over several frames; the
+ground truth is certain and passes through as it is. Camera tilt is tracked from the executed
+look_up / look_down actions (the robot knows its own commands). Works with any explorer with
+`reset()` and `act(obs)`; an explorer that has `observe(action)` is told the executed action.
 
 The exploit module may read another camera of the environment than the switch and the explorer
 (`FinerView`, `ObjectNavEnv.render_view`): a policy trained on 64x64 frames rendered directly
@@ -25,6 +27,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from xgx.exploit.camera import PinholeCamera
+from xgx.exploit.evidence import EvidenceConfig, GoalEvidence
 from xgx.exploit.module import (
     ExploitConfig,
     ExploitModule,
@@ -34,7 +37,7 @@ from xgx.exploit.module import (
 )
 from xgx.exploit.planner import PlannerConfig
 from xgx.exploit.switch import PhaseSwitch, SwitchConfig
-from xgx.perception.interface import Segmenter
+from xgx.perception.interface import Segmenter, goal_confidence
 from xgx.task.camera import Camera, camera_preset
 from xgx.task.spec import LOOK_DOWN, LOOK_UP, TaskSpec
 from xgx.utils.options import declares_options, field_types, typed_options
@@ -99,7 +102,8 @@ def finer_view(env: Any, camera: str | Camera | None) -> FinerView | None:
 class CompositeAgent:
     """XGX's decomposed agent; `teacher` is True on the steps the exploit module chose.
     `exploit_view` (e.g. a `FinerView`) gives the exploit module its observation on exploit
-    steps, at the resolution of `exploit_view.camera`; the switch reads `act`'s observation."""
+    steps, at the resolution of `exploit_view.camera`; the switch reads `act`'s observation.
+    `evidence` configures the goal evidence of a segmenter's masks (default on)."""
 
     def __init__(
         self,
@@ -111,9 +115,13 @@ class CompositeAgent:
         tilt: TiltTracker | None = None,
         task: TaskSpec | None = None,
         exploit_view: FinerView | None = None,
+        evidence: EvidenceConfig | None = None,
     ) -> None:
         self.explorer = explorer
+        self.camera = camera
+        """the camera of `act`'s observation (the switch's)"""
         self.switch = PhaseSwitch(switch, camera)
+        self.evidence = GoalEvidence(evidence)
         exploit = exploit or ExploitConfig()
         self.exploit_view: Callable[[dict[str, Any]], dict[str, Any]] | None = exploit_view
         if exploit_view is not None:
@@ -139,6 +147,7 @@ class CompositeAgent:
     def reset(self) -> None:
         self.explorer.reset()
         self.switch.reset()
+        self.evidence.reset()
         self.exploit.reset()
         self.tilt.reset()
         self.teacher = False
@@ -168,6 +177,22 @@ class CompositeAgent:
         )
         return np.asarray(semantic) == goal
 
+    def confirmed_goal_mask(
+        self, obs: dict[str, Any], camera: PinholeCamera, integrate: bool = True
+    ) -> np.ndarray:
+        """(H, W) bool goal mask of `obs` (seen through `camera`) that the switch and the exploit
+        module read: `goal_mask` without goal evidence or when the labels are certain (ground
+        truth); else the goal pixels whose cells the evidence confirms, after integrating this
+        frame unless `integrate` is False (a second view of the same step)."""
+        if self.segmenter is None or not self.evidence.cfg.goal_evidence:
+            return self.goal_mask(obs)
+        goal = int(np.asarray(obs["objectgoal"]).reshape(-1)[0])
+        confidence = goal_confidence(self.segmenter, obs["rgb"], obs["depth"], goal)
+        tilt = self.tilt.tilt_rad
+        if integrate:
+            return self.evidence.update(obs, confidence, tilt, camera)
+        return self.evidence.confirmed_mask(obs, confidence, tilt, camera)
+
     def act(self, obs: dict[str, Any]) -> int:
         explore_action = int(self.explorer.act(obs))
         planned = self.propose(obs)
@@ -180,7 +205,7 @@ class CompositeAgent:
         (explore phase, or exploit phase with no plan: a fallback). Sets `teacher` and logs the
         phase. With `executed`, this is how a trainer that samples the explorer's action itself
         (XGX rollouts) drives the agent."""
-        mask = self.goal_mask(obs)
+        mask = self.confirmed_goal_mask(obs, self.camera)
         was_exploiting = self.switch.exploiting
         exploiting = self.switch.update(mask, obs["depth"])
         planned: int | None = None
@@ -190,8 +215,10 @@ class CompositeAgent:
                 self.exploit.reset()  # a new exploit phase starts a new local map
             if self.exploit_view is not None:
                 obs = self.exploit_view(obs)
-                mask = self.goal_mask(obs)
-            planned = self.exploit.act(obs, mask, self.tilt.tilt_rad)
+                mask = self.confirmed_goal_mask(obs, self.exploit.camera, integrate=False)
+            evidence = self.evidence
+            confirmed = evidence.confirmed_near if evidence.active else None
+            planned = self.exploit.act(obs, mask, self.tilt.tilt_rad, confirmed=confirmed)
             if self.exploit.last is not None:
                 self._episode_reasons[self.exploit.last.reason] += 1
             phase = "fallback" if planned is None else "exploit"
@@ -264,13 +291,14 @@ TASK_PLANNER_FIELDS = ("agent_radius_m", "step_m", "turn_rad")
 
 def lastmile_option_types() -> dict[str, Any]:
     """The options of `exploit_lastmile` and their types: the scalar fields of `SwitchConfig`,
-    `PlannerConfig` and `ExploitConfig` (the first one holding a name wins, as it is set),
-    `stop_distances` and `exploit_rules`."""
+    `PlannerConfig`, `ExploitConfig` and `EvidenceConfig` (the first one holding a name wins, as
+    it is set), `stop_distances` and `exploit_rules`."""
     found: dict[str, Any] = {}
     for cls, exclude in (
         (ExploitConfig, ("planner", "stop_distance_by_category_m", "category_names")),
         (PlannerConfig, TASK_PLANNER_FIELDS),
         (SwitchConfig, ()),
+        (EvidenceConfig, ()),
     ):
         found.update(field_types(cls, exclude))
     return {
@@ -284,8 +312,9 @@ def lastmile_option_types() -> dict[str, Any]:
 @declares_options(lastmile_option_types)
 def exploit_lastmile(env: Any, **options: Any) -> CompositeAgent:
     """`--agent exploit_lastmile`: the exploit module with a turning explorer. Options:
-    the fields of `SwitchConfig`, `ExploitConfig` and `PlannerConfig` by name (`delta_m`,
-    `min_goal_fraction`, `stop_measure`, `stop_distance_m`, `forward_cone_rad`, ...),
+    the fields of `SwitchConfig`, `ExploitConfig`, `PlannerConfig` and `EvidenceConfig` by name
+    (`delta_m`, `min_goal_fraction`, `stop_measure`, `stop_distance_m`, `forward_cone_rad`,
+    `goal_evidence`, `confirm_frames`, ...: the evidence acts on a segmenter's masks only),
     `stop_distances` ('calibrated', the default: the per-category table of the stop measure;
     'fixed': `stop_distance_m` for every category; or 'bed=1.0,chair=1.05,...', see
     `xgx.exploit.module.parse_stop_distances`) and `exploit_rules` ('default', or 'paper': start
@@ -300,6 +329,8 @@ def exploit_lastmile(env: Any, **options: Any) -> CompositeAgent:
     switch_keys = set(field_types(SwitchConfig))
     planner_keys = set(field_types(PlannerConfig)) - switch_keys
     switch = SwitchConfig(**{k: typed.pop(k) for k in list(typed) if k in switch_keys})
+    evidence_keys = set(field_types(EvidenceConfig))
+    evidence = EvidenceConfig(**{k: typed.pop(k) for k in list(typed) if k in evidence_keys})
     planner = {k: typed.pop(k) for k in list(typed) if k in planner_keys}
     if stop_distances is not None:
         typed["stop_distance_by_category_m"] = parse_stop_distances(stop_distances)
@@ -314,6 +345,7 @@ def exploit_lastmile(env: Any, **options: Any) -> CompositeAgent:
         tilt=tilt_of(env),
         task=task_of(env),
         exploit_view=view,
+        evidence=evidence,
     )
 
 
@@ -336,7 +368,9 @@ def exploit_lastmile_learned(
     `segmenter.predict(rgb, depth)`. Options: `checkpoint=PATH.pt` (the learned segmenter) or
     `segmenter=module:factory` (an external one, `xgx.perception.external`), `threshold`
     (confidence), `min_component_pixels` (drop smaller regions of the learned mask), and every
-    option of `exploit_lastmile`."""
+    option of `exploit_lastmile`. With goal evidence (the default) the learned segmenter's
+    per-pixel probabilities feed the evidence; `threshold` and `min_component_pixels` shape its
+    labels, which the switch reads only with `goal_evidence=false`."""
     from xgx.perception.external import load_segmenter  # torch, only for this agent
 
     if (checkpoint is None) == (segmenter is None):

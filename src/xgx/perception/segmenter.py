@@ -20,7 +20,7 @@ import torch
 import torch.nn.functional as F
 
 from xgx.perception.interface import Segmenter as Segmenter  # re-exported
-from xgx.perception.labels import OTHER, to_category
+from xgx.perception.labels import OTHER, to_category, to_class
 from xgx.perception.model import ModelConfig, RedNetLite
 from xgx.utils.checkpoint import read_checkpoint
 from xgx.utils.device import resolve_device
@@ -31,8 +31,11 @@ class GroundTruthSegmenter:
 
     Reads the environment's renderer at its current pose, so it needs no access to the
     observation dict; it checks that `rgb` is the frame at that pose (a stale or foreign frame
-    would silently give wrong labels).
+    would silently give wrong labels). Its labels are certain (`label_confidence`): the goal
+    evidence passes them through as they are.
     """
+
+    label_confidence = 1.0
 
     def __init__(self, env: Any) -> None:
         self.env = env.unwrapped
@@ -127,6 +130,12 @@ class LearnedSegmenter:
         if hw != self.input_hw:
             probs = F.interpolate(probs, hw, mode="nearest")
         return probs
+
+    def goal_probability(self, rgb: np.ndarray, depth: np.ndarray, goal: int) -> np.ndarray:
+        """float32 (H, W): the probability of category `goal` at each pixel of one frame (the
+        goal evidence's input; `threshold` and `min_component_pixels` shape the labels only)."""
+        k = int(to_class(np.asarray(goal)))  # the network's class of category `goal`
+        return self.probabilities(rgb, depth)[0, k].cpu().numpy().astype(np.float32)
 
     def predict_batch(self, rgb: np.ndarray, depth: np.ndarray) -> np.ndarray:
         """int32 (B, H, W) category ids for a batch of frames."""
