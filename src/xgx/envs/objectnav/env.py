@@ -3,7 +3,8 @@
 Frames: world x east, y north, z up (metres); yaw counter-clockwise from +x (radians). The GPS
 sensor follows Habitat: the agent's displacement since the episode start expressed in the start
 frame as [forward, right] (metres); the compass is the heading change since the start (radians,
-positive = turned left, wrapped to [-pi, pi)).
+positive = turned left, wrapped to [-pi, pi)); both from `xgx.task.pose.gps_compass`, which
+`xgx.runtime.Navigator` applies to a robot's poses.
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ from xgx.envs.objectnav.render import Frame, HouseRenderer
 from xgx.envs.objectnav.scene import Scene, load_scene
 from xgx.task import metrics
 from xgx.task.camera import Camera, camera_preset
+from xgx.task.pose import gps_compass
 from xgx.task.spec import (
     ACTION_NAMES,
     CATEGORIES,
@@ -320,13 +322,12 @@ class ObjectNavEnv(gym.Env):
         p, s = self.pose, self.start_pose
         frame = self._renderer.render(p.x_m, p.y_m, p.yaw_rad, p.tilt_rad)
         self._frame = frame
-        dx, dy = p.x_m - s.x_m, p.y_m - s.y_m
-        c, si = math.cos(s.yaw_rad), math.sin(s.yaw_rad)
+        gps, compass = gps_compass((s.x_m, s.y_m, s.yaw_rad), (p.x_m, p.y_m, p.yaw_rad))
         return {
             **_images(frame),
             "objectgoal": np.array([self.episode.category_id], np.int64),
-            "gps": np.array([dx * c + dy * si, dx * si - dy * c], np.float32),
-            "compass": np.array([wrap_angle(p.yaw_rad - s.yaw_rad)], np.float32),
+            "gps": gps,
+            "compass": compass,
         }
 
     def render_view(self, camera: str | Camera) -> dict[str, np.ndarray]:
