@@ -50,6 +50,7 @@ COMMANDS: dict[tuple[str, ...], tuple[str, str, str]] = {
         "main",
         "exploit module time per step (closed loop)",
     ),
+    ("serve",): ("xgx.runtime.server", "main", "the agent for a robot over ZeroMQ + msgpack"),
 }
 
 

@@ -10,21 +10,24 @@ import textwrap
 import pytest
 
 BLOCKED = ("torch", "gymnasium", "mujoco", "minigrid", "tensorboard")
+SIMULATORS = ("gymnasium", "mujoco", "minigrid")
 
 
-def _import_with_blocked(module: str) -> subprocess.CompletedProcess[str]:
-    """Import `module` in a fresh interpreter where importing any of BLOCKED raises."""
+def _import_with_blocked(
+    module: str, blocked: tuple[str, ...] = BLOCKED
+) -> subprocess.CompletedProcess[str]:
+    """Import `module` in a fresh interpreter where importing any of `blocked` raises."""
     code = textwrap.dedent(
         f"""
         import sys
         class Block:
             def find_spec(self, name, path=None, target=None):
-                if name.split(".")[0] in {BLOCKED!r}:
+                if name.split(".")[0] in {blocked!r}:
                     raise ImportError(f"blocked: {{name}}")
                 return None
         sys.meta_path.insert(0, Block())
         import {module}
-        loaded = sorted(m for m in sys.modules if m.split(".")[0] in {BLOCKED!r})
+        loaded = sorted(m for m in sys.modules if m.split(".")[0] in {blocked!r})
         assert not loaded, loaded
         print("ok")
         """
@@ -46,6 +49,19 @@ def _import_with_blocked(module: str) -> subprocess.CompletedProcess[str]:
 )
 def test_imports_without_simulator_or_torch(module: str) -> None:
     done = _import_with_blocked(module)
+    assert done.returncode == 0 and done.stdout.strip() == "ok", done.stderr
+
+
+@pytest.mark.parametrize(
+    ("module", "blocked"),
+    [
+        ("xgx.runtime.navigator", SIMULATORS),
+        ("xgx.runtime.server", SIMULATORS),
+        ("xgx.runtime.client", BLOCKED),  # the robot computer's side: no torch either
+    ],
+)
+def test_the_robot_runtime_imports_without_simulator(module: str, blocked: tuple[str, ...]) -> None:
+    done = _import_with_blocked(module, blocked)
     assert done.returncode == 0 and done.stdout.strip() == "ok", done.stderr
 
 

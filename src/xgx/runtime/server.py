@@ -1,0 +1,212 @@
+"""`xgx serve`: the `Navigator` for a robot computer in another process, over ZeroMQ + msgpack.
+
+One ZeroMQ REP socket (`--bind`, e.g. tcp://0.0.0.0:5555; `tcp://127.0.0.1:*` picks a free
+port), one request at a time, each answered with one reply (`xgx.runtime.wire`; docs/runtime.md
+has the schema):
+
+- `{"op": "info"}` -> the camera, categories, action names, motion, whether `semantic` is needed;
+- `{"op": "reset", "goal": NAME | ID, ["episode_index": K]}` -> `{"episode_index": K}`;
+- `{"op": "step", "rgb": A, "depth": A, "pose": [x, y, yaw], "time": T, ["semantic": A]}` ->
+  `{"action", "action_name", "phase", "waypoint", "goal_distance_m", "step", "time",
+  "compute_s"}` (A: an array map; units and frames as `xgx.runtime.navigator`);
+- `{"op": "close"}` -> `{}`, and the server exits.
+
+Every reply has `ok`; `ok: false` comes with `error` (one line) and changes nothing: a malformed
+message, an unknown op or field, a frame of the wrong shape or dtype, a NaN pose, an unknown
+category. The server keeps serving after any of them (and after an internal error, whose
+traceback goes to stderr). The first line on stdout names the endpoint it listens on.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+import traceback
+from dataclasses import asdict, dataclass, replace
+from pathlib import Path
+from typing import Any
+
+import tyro
+import zmq
+
+from xgx.exploit.module import ExploitRules
+from xgx.runtime.navigator import Navigator, NavigatorError
+from xgx.runtime.wire import PROTOCOL, WireError, decode, encode, unpack_array
+from xgx.task.camera import camera_preset
+from xgx.task.spec import ACTION_NAMES, CATEGORIES
+from xgx.utils.device import Device
+
+FIELDS: dict[str, tuple[frozenset[str], frozenset[str]]] = {
+    "info": (frozenset(), frozenset()),
+    "reset": (frozenset({"goal"}), frozenset({"episode_index"})),
+    "step": (frozenset({"rgb", "depth", "pose", "time"}), frozenset({"semantic"})),
+    "close": (frozenset(), frozenset()),
+}
+"""per op: (required fields, optional fields) besides `op`"""
+
+
+@dataclass
+class ServeConfig:
+    """Serve a shipped XGX agent to a robot over ZeroMQ + msgpack (REQ/REP)."""
+
+    checkpoint: Path = Path("results/objectnav/xgx_cpu.pt")
+    """the agent's policy checkpoint (IL, RL or exported)"""
+    camera: str = "640x480"
+    """the robot camera's preset (xgx.task.camera) or WxH at the paper's HFOV and height"""
+    hfov_deg: float | None = None
+    """the camera's horizontal field of view in degrees (default: the preset's)"""
+    camera_height_m: float | None = None
+    """the camera's height above the floor in metres (default: the preset's)"""
+    segmenter: str | None = None
+    """goal masks from this segmenter (.pt or module:factory); without one, steps send semantic"""
+    bind: str = "tcp://127.0.0.1:5555"
+    """ZeroMQ endpoint to listen on (tcp://0.0.0.0:PORT for another computer)"""
+    seed: int = 0
+    """the policy's sampling seed (each episode gets its own stream, xgx.utils.seeding)"""
+    deterministic: bool = False
+    """take the policy's most likely action instead of sampling"""
+    delta_m: float = 2.5
+    """the phase switch's distance (paper Eq. 2)"""
+    exploit_rules: ExploitRules = "default"
+    """the exploit module's rules (xgx.exploit.module.exploit_config)"""
+    threshold: float = 0.5
+    """the learned segmenter's confidence threshold"""
+    min_component_pixels: int = 0
+    """drop smaller regions of the learned segmenter's mask"""
+    threads: int = 1
+    """torch CPU threads"""
+    device: Device = "cpu"
+    """where the networks run: cpu, cuda or auto"""
+
+
+def navigator_of(cfg: ServeConfig) -> Navigator:
+    camera = camera_preset(cfg.camera)
+    if cfg.hfov_deg is not None:
+        camera = replace(camera, hfov_rad=math.radians(cfg.hfov_deg))
+    if cfg.camera_height_m is not None:
+        camera = replace(camera, height_m=float(cfg.camera_height_m))
+    return Navigator(
+        cfg.checkpoint,
+        camera,
+        cfg.segmenter,
+        seed=cfg.seed,
+        deterministic=cfg.deterministic,
+        delta_m=cfg.delta_m,
+        exploit_rules=cfg.exploit_rules,
+        threshold=cfg.threshold,
+        min_component_pixels=cfg.min_component_pixels,
+        threads=cfg.threads,
+        device=cfg.device,
+    )
+
+
+def info(nav: Navigator) -> dict[str, Any]:
+    motion = nav.spec.task.motion
+    return {
+        "protocol": PROTOCOL,
+        "checkpoint": nav.checkpoint,
+        "camera": asdict(nav.camera),
+        "categories": list(CATEGORIES),
+        "action_names": list(ACTION_NAMES),
+        "motion": {
+            "forward_m": motion.forward_m,
+            "turn_rad": motion.turn_rad,
+            "tilt_step_rad": motion.tilt_step_rad,
+        },
+        "needs_semantic": nav.segmenter is None,
+    }
+
+
+def _checked_fields(message: dict[str, Any]) -> str:
+    op = message["op"]
+    if op not in FIELDS:
+        raise WireError(f"unknown op {op!r}; expected one of {sorted(FIELDS)}")
+    required, optional = FIELDS[op]
+    given = set(message) - {"op"}
+    if missing := sorted(required - given):
+        raise WireError(f"{op}: missing field(s) {missing}")
+    if unknown := sorted(given - required - optional):
+        raise WireError(f"{op}: unknown field(s) {unknown}; allowed {sorted(required | optional)}")
+    return str(op)
+
+
+def _step(nav: Navigator, m: dict[str, Any]) -> dict[str, Any]:
+    semantic = m.get("semantic")
+    start = time.perf_counter()
+    out = nav.step(
+        unpack_array(m["rgb"], "rgb"),
+        unpack_array(m["depth"], "depth"),
+        m["pose"],
+        m["time"],
+        None if semantic is None else unpack_array(semantic, "semantic"),
+    )
+    return {
+        "action": out.action,
+        "action_name": out.action_name,
+        "phase": out.phase,
+        "waypoint": None if out.waypoint_xy is None else list(out.waypoint_xy),
+        "goal_distance_m": out.goal_distance_m,
+        "step": out.step,
+        "time": out.time_s,
+        "compute_s": time.perf_counter() - start,
+    }
+
+
+def handle(nav: Navigator, raw: bytes) -> tuple[dict[str, Any], bool]:
+    """The reply to one raw request, and whether the server should stop (after `close`)."""
+    op = "?"
+    try:
+        message = decode(raw)
+        op = _checked_fields(message)
+        if op == "info":
+            return {"ok": True, **info(nav)}, False
+        if op == "reset":
+            index = nav.reset(message["goal"], message.get("episode_index"))
+            return {"ok": True, "episode_index": index}, False
+        if op == "step":
+            return {"ok": True, **_step(nav, message)}, False
+        return {"ok": True}, True  # close
+    except (WireError, NavigatorError) as exc:
+        print(f"xgx serve: refused {op}: {exc}", file=sys.stderr, flush=True)
+        return {"ok": False, "error": str(exc)}, False
+    except Exception as exc:  # a bug: say so, keep serving the robot
+        traceback.print_exc()
+        return {"ok": False, "error": f"internal error: {type(exc).__name__}: {exc}"}, False
+
+
+def serve(nav: Navigator, bind: str, poll_ms: int = 200) -> int:
+    """Answer requests on `bind` until a `close`; returns the number of requests served."""
+    context: zmq.Context[zmq.Socket[bytes]] = zmq.Context.instance()
+    socket = context.socket(zmq.REP)
+    socket.setsockopt(zmq.LINGER, 1000)  # let the last reply (close's) leave
+    try:
+        try:
+            socket.bind(bind)
+        except zmq.ZMQError as exc:  # a bad or busy endpoint is bad input (one line, exit 2)
+            raise ValueError(f"--bind {bind}: {exc}") from exc
+        endpoint = socket.getsockopt_string(zmq.LAST_ENDPOINT)
+        print(f"xgx serve: listening on {endpoint}", flush=True)
+        served = 0
+        while True:
+            if not socket.poll(poll_ms):  # a timeout keeps Ctrl-C responsive
+                continue
+            reply, done = handle(nav, socket.recv())
+            socket.send(encode(reply))
+            served += 1
+            if done:
+                return served
+    finally:
+        socket.close()
+
+
+def main(argv: list[str]) -> int:
+    cfg = tyro.cli(ServeConfig, args=argv)
+    nav = navigator_of(cfg)
+    try:
+        served = serve(nav, cfg.bind)
+    except KeyboardInterrupt:
+        print("xgx serve: interrupted", file=sys.stderr)
+        return 130
+    print(f"xgx serve: closed after {served} requests", file=sys.stderr)
+    return 0
