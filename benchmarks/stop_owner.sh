@@ -5,15 +5,19 @@
 #   benchmarks/stop_owner.sh demos       # frontier demonstrations with teacher flags (~30 min)
 #   benchmarks/stop_owner.sh il          # behaviour cloning: explorer, exploit keep / drop
 #   benchmarks/stop_owner.sh eval-il     # the IL agents on the 400 val episodes
+#   benchmarks/stop_owner.sh export-il   # the RL runs' start, slim, committed (il_explorer.pt)
 #   benchmarks/stop_owner.sh screen NAME # one RL screening run (see SCREEN below), 2 processes,
 #                                        # then its evaluation on the 400 val episodes
-#   benchmarks/stop_owner.sh screen-all  # every screening run, in SCREEN_ORDER
+#   benchmarks/stop_owner.sh screen-all  # every screening run, in the order of screen_all
+#   benchmarks/stop_owner.sh eval-screen NAME  # (again) the evaluation of a screening run
+#   benchmarks/stop_owner.sh report      # table.md, table.json, curves.png
 set -euo pipefail
 cd "$(dirname "$0")/.."
 export MUJOCO_GL=egl
 XGX=.venv/bin/xgx
 DATA=data/objectnav/train_demos_g6_520x5.json.gz
 DEMOS=runs/demos/frontier_train_v2
+VAL=data/objectnav/val_g6_100x4.json.gz  # the 400 val episodes of every ObjectNav table
 OUT=results/objectnav/stop_owner
 mkdir -p "$OUT"
 
@@ -28,7 +32,7 @@ demos() {
 il_one() {  # name stop_owner exploit_steps threads
   $XGX il --demos "$DEMOS" --run-dir "runs/il/v2_$1" --epochs 10 --threads "$4" \
     --stop-owner "$2" --exploit-steps "$3" --no-progress --resume >"$OUT/il_$1.json"
-  cp "runs/il/v2_$1/curve.csv" "$OUT/il_$1_curve.csv"
+  cp "runs/il/v2_$1/curve.csv" "$OUT/il_${1}_curve.csv"
 }
 
 il() {
@@ -44,9 +48,15 @@ il() {
 ev() {  # name checkpoint options...
   local name=$1 ckpt=$2
   shift 2
+  [ -f "$VAL" ] || $XGX dataset make --split val --houses 100 --episodes-per-house 4 --out "$VAL"
   $XGX eval --agent policy --agent-option checkpoint="$ckpt" exploit=true "$@" \
-    --split val --episodes 400 --camera 128 --jobs 2 --no-progress --resume \
-    --out-dir "runs/eval/stop_owner_$name" --json >"$OUT/eval_$name.json"
+    --dataset "$VAL" --episodes 400 --camera 128 --jobs 2 --no-progress --resume \
+    --out-dir "runs/eval/stop_owner_val400_$name" --json >"$OUT/eval_$name.json"
+}
+
+export_il() {  # what load_policy needs, without the optimiser (xgx.agents.policy_agent)
+  .venv/bin/python -c 'import sys; from xgx.agents.policy_agent import export_policy as e; e(*sys.argv[1:])' \
+    runs/il/v2_explorer/latest.pt "$OUT/il_explorer.pt"
 }
 
 eval_il() {
@@ -92,7 +102,10 @@ case "${1:-}" in
   demos) demos ;;
   il) il ;;
   eval-il) eval_il ;;
+  export-il) export_il ;;
   screen) screen "$2"; eval_screen "$2" ;;
   screen-all) screen_all ;;
-  *) sed -n 2,10p "$0"; exit 2 ;;
+  eval-screen) eval_screen "$2" ;;
+  report) .venv/bin/python benchmarks/stop_owner_report.py "$OUT" ;;  # -> $OUT/table.md, $OUT/table.json, $OUT/curves.png
+  *) sed -n 2,12p "$0"; exit 2 ;;
 esac

@@ -1,0 +1,127 @@
+"""Tables and curves of the STOP-ownership study (issue 21), from benchmarks/stop_owner.sh.
+
+Usage: python benchmarks/stop_owner_report.py [results/objectnav/stop_owner]
+Reads il_*.json (xgx il summaries), eval_*.json (xgx eval summaries on the 400 val episodes) and
+curve_screen_*.csv (xgx train curves); writes table.md, table.json and curves.png there. Rows
+whose files do not exist yet are left out and listed as missing.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import sys
+from pathlib import Path
+
+IL_ROWS = [
+    ("il_explorer", "BC, stop_owner=explorer (the paper; the RL runs' start)"),
+    ("il_explorer_as_exploit", "the same, converted to stop_owner=exploit at inference"),
+    ("il_exploit_keep", "BC, stop_owner=exploit, exploit-module steps kept"),
+    ("il_exploit_drop", "BC, stop_owner=exploit, exploit-module steps dropped"),
+]
+SCREEN = [
+    "xgx_explorer_executed",
+    "xgx_explorer_behaviour",
+    "xgx_noteacherstop_executed",
+    "xgx_noteacherstop_behaviour",
+    "xgx_exploit_executed",
+    "xgx_exploit_behaviour",
+    "ppo_explorer",
+]
+KEYS = ("success", "spl", "coverage", "scov")
+CURVE_KEYS = (
+    ("episode_success", "training success"),
+    ("episode_spl", "training SPL"),
+    ("explained_variance", "explained variance"),
+    ("entropy", "entropy"),
+    ("teacher_approx_kl", "teacher-step KL"),
+    ("explore_approx_kl", "explore-step KL"),
+)
+WINDOW = 10
+"""updates in the curves' running mean: each update ends only a few episodes"""
+
+
+def fmt(summary: dict, key: str) -> str:
+    if key not in summary:
+        return "-"
+    lo, hi = summary[f"{key}_ci95"]
+    return f"{summary[key]:.3f} [{lo:.3f}, {hi:.3f}]"
+
+
+def read_json(path: Path) -> dict | None:
+    if not path.exists() or path.stat().st_size == 0:
+        return None
+    return json.loads(path.read_text())
+
+
+def running_mean(values: list[float], window: int) -> list[float]:
+    out = []
+    for i in range(len(values)):
+        finite = [v for v in values[max(0, i - window + 1) : i + 1] if math.isfinite(v)]
+        out.append(sum(finite) / len(finite) if finite else float("nan"))
+    return out
+
+
+def main(folder: str) -> None:
+    out = Path(folder)
+    table: dict[str, dict] = {}
+    missing: list[str] = []
+    lines = ["| row | frames | success [95% CI] | SPL | %Cov | SCov |", "|---|---|---|---|---|---|"]
+    rows = [(k, label, None) for k, label in IL_ROWS]
+    rows += [(f"screen_{k}", f"RL screen: {k}", k) for k in SCREEN]
+    for key, label, screen in rows:
+        summary = read_json(out / f"eval_{key}.json")
+        if summary is None:
+            missing.append(key)
+            continue
+        frames = "IL"
+        if screen is not None:
+            train = read_json(out / f"train_screen_{screen}.json") or {}
+            frames = f"{train.get('frames', '?')}"
+        table[key] = {k: summary.get(k) for k in (*KEYS, *(f"{k}_ci95" for k in KEYS))}
+        table[key]["stop_owner"] = summary.get("stop_owner")
+        cells = " | ".join(fmt(summary, k) for k in KEYS)
+        lines.append(f"| {label} | {frames} | {cells} |")
+    il = {k: read_json(out / f"{k}.json") for k, _ in IL_ROWS if k != "il_explorer_as_exploit"}
+    lines += ["", "| BC run | target steps | teacher steps | held-out accuracy | frames | seconds |",
+              "|---|---|---|---|---|---|"]  # fmt: skip
+    for key, s in il.items():
+        if s is None:
+            continue
+        final = s.get("final", {})
+        lines.append(
+            f"| {key} | {s['target_steps']} of {s['train_steps']} | {s['teacher_steps']} | "
+            f"{final.get('val_accuracy', float('nan')):.3f} | {s['frames']} | {s['train_seconds']:.0f} |"
+        )
+    if missing:
+        lines += ["", "Not run yet: " + ", ".join(missing)]
+    (out / "table.md").write_text("\n".join(lines) + "\n")
+    (out / "table.json").write_text(json.dumps(table, indent=1) + "\n")
+    curves = {
+        k: out / f"curve_screen_{k}.csv" for k in SCREEN if (out / f"curve_screen_{k}.csv").exists()
+    }
+    if curves:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        fig, axes = plt.subplots(2, 3, figsize=(14, 7))
+        for name, path in curves.items():
+            with path.open() as f:
+                data = list(csv.DictReader(f))
+            frames = [int(r["frames"]) for r in data]
+            for ax, (col, title) in zip(axes.flat, CURVE_KEYS, strict=True):
+                ys = running_mean([float(r[col]) for r in data], WINDOW)
+                ax.plot(frames, ys, label=name)
+                ax.set_title(f"{title} (running mean of {WINDOW} updates)")
+                ax.set_xlabel("frames")
+        axes.flat[0].legend(fontsize=7)
+        fig.tight_layout()
+        fig.savefig(out / "curves.png", dpi=90)
+    print("\n".join(lines))
+
+
+if __name__ == "__main__":
+    main(sys.argv[1] if len(sys.argv) > 1 else "results/objectnav/stop_owner")
