@@ -81,3 +81,7 @@ archived:
     produced_by: written by hand
     commit: 929e79f
     why: the analysis of the demonstrations, behaviour cloning and the experts beside it
+  - path: results/objectnav/stop_owner/README.md
+    produced_by: written by hand
+    commit: 43e4373
+    why: the analysis of the STOP-ownership imitation and RL screening results beside it
