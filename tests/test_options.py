@@ -59,7 +59,8 @@ def test_unknown_option_is_refused_by_name_with_the_known_ones() -> None:
     with pytest.raises(OptionError, match=r"unknown option 'stop_measur'; known options: .*"):
         agent_options("exploit_lastmile", ["stop_measur=box"])
     with pytest.raises(
-        OptionError, match=r"'exploi'.*checkpoint, convert_stop, delta_m, deterministic, device, exploit"
+        OptionError,
+        match=r"'exploi'.*checkpoint, convert_stop, delta_m, deterministic, device, exploit",
     ):
         agent_options("policy", ["exploi=true"])
     with pytest.raises(OptionError, match="unknown option 'p_stopp'"):
