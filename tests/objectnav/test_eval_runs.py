@@ -61,3 +61,13 @@ def test_eval_folder_refused_locked_resumed_and_summary_names_its_inputs(
         main(other)
     assert main([*args, "--overwrite", "--episodes", "1"]) == 0
     assert len((out / "episodes.jsonl").read_text().splitlines()) == 1
+
+
+def test_more_episodes_than_the_file_holds_is_refused(small_dataset: str) -> None:
+    """`--episodes N` beyond the file is an error naming the file and its size, not a silently
+    shorter evaluation (`--split val` is the 200-episode file)."""
+    from xgx.envs.objectnav import dataset as ds
+
+    n = len(ds.load(small_dataset))
+    with pytest.raises(ValueError, match=f"holds {n} episodes"):
+        main(["--agent", "shortest_path", "--dataset", small_dataset, "--episodes", str(n + 1)])

@@ -216,6 +216,12 @@ def main(argv: list[str]) -> int:
     options = agent_options(cfg.agent, cfg.agent_option)
     dataset_path = cfg.dataset or str(ds.default_split(cfg.split))
     episodes = ds.load(dataset_path)
+    if cfg.episodes is not None and cfg.episodes > len(episodes):
+        # e.g. --split val is the 200-episode file; the tables' 400 are val_g6_100x4.json.gz
+        raise ValueError(
+            f"--episodes {cfg.episodes}: {dataset_path} holds {len(episodes)} episodes "
+            "(another file with --dataset, or fewer episodes)"
+        )
     ds.check_starts(episodes, dataset_path)  # every start of the file, not only the first N
     if "seed" in inspect.signature(factory(cfg.agent)).parameters and "seed" not in options:
         options["seed"] = cfg.seed
