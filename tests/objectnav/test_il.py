@@ -155,6 +155,10 @@ def test_the_checkpoint_drives_an_agent(small_dataset: str, demos_dir: str, tmp_
     EverythingIsTheGoal.goal = env.episodes[0].category_id
     record = run_episode(env, agent, 0)
     assert record["perceived_goal_seen"] is True and agent.segmenter.calls == record["num_steps"]
+    assert agent.evidence.cfg.goal_evidence  # the segmenter's pixels count once confirmed
+    raw = make_agent("policy", env, checkpoint=ckpt, exploit=True, goal_evidence=False,
+                     segmenter="test_il:everything_is_the_goal")  # fmt: skip
+    assert not raw.evidence.cfg.goal_evidence
     with pytest.raises(ValueError, match="needs exploit=true"):
         make_agent("policy", env, checkpoint=ckpt, segmenter="test_il:everything_is_the_goal")
 

@@ -18,6 +18,7 @@ import numpy as np
 import torch
 
 from xgx.agents.composite import CompositeAgent, camera_of, task_of, tilt_of
+from xgx.exploit.evidence import EvidenceConfig
 from xgx.exploit.module import ExploitRules, exploit_config
 from xgx.exploit.switch import SwitchConfig
 from xgx.policy.actor_critic import RecurrentActorCritic
@@ -163,6 +164,7 @@ def policy_agent(
     segmenter: str | None = None,
     threshold: float = 0.5,
     min_component_pixels: int = 0,
+    goal_evidence: bool = True,
     exploit_rules: ExploitRules = "default",
     device: Device = "cpu",
 ) -> PolicyExplorer | CompositeAgent:
@@ -176,7 +178,8 @@ def policy_agent(
     environment gains nothing from more, and several evaluations side by side lose a lot),
     `segmenter` (with `exploit`: the switch and the exploit module see the goal through this
     learned segmenter checkpoint, or an external `module:factory`, instead of the simulator's
-    labels; `threshold` and `min_component_pixels` as `xgx segmenter eval`), `exploit_rules`
+    labels; `threshold` and `min_component_pixels` as `xgx segmenter eval`; `goal_evidence`
+    false: act on each frame's segmenter pixels as they come, `xgx.exploit.evidence`), `exploit_rules`
     ('default' or 'paper': `xgx.exploit.module.exploit_config`), `device` (where the policy
     runs: cpu, cuda or auto; `xgx eval --device` sets it; a policy passed in stays where it is)."""
     if explorer_stop is False:
@@ -220,6 +223,7 @@ def policy_agent(
         segmenter=goal_source,
         tilt=tilt_of(env),
         task=task_of(env),
+        evidence=EvidenceConfig(goal_evidence=goal_evidence),
     )
     agent.stop_owner = owner
     return agent
