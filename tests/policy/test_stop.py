@@ -48,10 +48,13 @@ def test_bc_targets_per_owner() -> None:
     teacher = np.array([False, True, True, False, False])  # step 4: the explorer's own STOP
     assert bc_step_mask("explorer", actions, teacher).all()
     assert bc_step_mask("no_teacher_stop", actions, teacher).tolist() == [1, 1, 0, 1, 1]
-    assert bc_step_mask("exploit", actions, None).tolist() == [1, 1, 0, 1, 0]
+    assert bc_step_mask("exploit", actions, None, "keep").tolist() == [1, 1, 0, 1, 0]
     assert bc_step_mask("exploit", actions, teacher, "drop").tolist() == [1, 0, 0, 1, 0]
+    assert bc_step_mask("exploit", actions, teacher).tolist() == [1, 0, 0, 1, 0]  # drop: default
     with pytest.raises(ValueError, match="teacher flags"):
         bc_step_mask("no_teacher_stop", actions, None)
+    with pytest.raises(ValueError, match="teacher flags"):
+        bc_step_mask("exploit", actions, None)
     with pytest.raises(ValueError, match="stop_owner must be one of"):
         bc_step_mask("nobody", actions, teacher)
 

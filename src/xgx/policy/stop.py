@@ -80,7 +80,7 @@ def bc_step_mask(
     owner: str,
     actions: np.ndarray,
     teacher: np.ndarray | None,
-    exploit_steps: Literal["keep", "drop"] = "keep",
+    exploit_steps: Literal["keep", "drop"] = "drop",
 ) -> np.ndarray:
     """bool (S,): the demonstration steps whose expert action is a behaviour-cloning target.
 

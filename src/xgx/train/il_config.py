@@ -59,9 +59,12 @@ class ILConfig:
     """who may call STOP (`xgx.policy.stop`): explorer (every expert step is a target),
     no_teacher_stop (the expert's exploit-module STOPs are not) or exploit (no STOP target;
     the head's STOP probability is 0)"""
-    exploit_steps: Literal["keep", "drop"] = "keep"
-    """with stop_owner=exploit: keep the expert's other exploit-module steps as targets, or
-    drop them (they stay in the sequences, with weight 0); needs recorded teacher flags"""
+    exploit_steps: Literal["keep", "drop"] = "drop"
+    """with stop_owner=exploit: drop the expert's exploit-module steps from the targets (they
+    stay in the sequences, with weight 0; needs recorded teacher flags), or keep them. Drop:
+    the exploit module takes those steps at run time, and on the 400 val episodes it measured
+    0.863 [0.825, 0.893] success / 0.411 SPL against keep's 0.835 [0.795, 0.868] / 0.388
+    (intervals overlap; results/objectnav/stop_owner/)"""
     val_every: int = 200
     """updates between held-out loss/accuracy measurements"""
     ckpt_every: int = 500
