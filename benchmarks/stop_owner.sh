@@ -19,7 +19,11 @@
 #                                        # runs/train/scale_NAME, or on a fresh machine the
 #                                        # committed $OUT/scale/NAME/latest.pt, and replaces it
 #   benchmarks/stop_owner.sh scale-all MINUTES   # a piece of each scaled run, in order
-#   benchmarks/stop_owner.sh eval-scale NAME     # a finished scaled run on the 400 val episodes
+#   benchmarks/stop_owner.sh eval-scale NAME [test]  # a finished scaled run on the 400 val
+#                                        # episodes (or the 400 test ones: the final table only);
+#                                        # a PPO run also without the exploit module, row (a)
+#   benchmarks/stop_owner.sh eval-scale-all [test]   # every finished scaled run
+#   benchmarks/stop_owner.sh test-refs   # the RL start and frontier (both hand-overs) on test
 #   benchmarks/stop_owner.sh handover    # each agent under the other's hand-over (the round-2
 #                                        # XGX screen with frontier's, frontier with XGX's)
 #   benchmarks/stop_owner.sh analysis    # what the explorer learned (item 4): frontier and the
@@ -33,6 +37,7 @@ XGX=.venv/bin/xgx
 DATA=data/objectnav/train_demos_g6_520x5.json.gz
 DEMOS=runs/demos/frontier_train_v2
 VAL=data/objectnav/val_g6_100x4.json.gz  # the 400 val episodes of every ObjectNav table
+TEST=data/objectnav/test_g6_100x4.json.gz  # 400 test-split episodes: the final table only
 OUT=results/objectnav/stop_owner
 mkdir -p "$OUT"
 
@@ -60,13 +65,34 @@ il() {
   il_one exploit_drop exploit drop 2
 }
 
-ev() {  # name checkpoint options...
-  local name=$1 ckpt=$2
+ev() {  # name checkpoint options...: the 400 val episodes, with the exploit module
+  ev_on val "$1" "$2" exploit=true "${@:3}"
+}
+
+ev_on() {  # split name checkpoint options...: the policy agent
+  eval400 "$1" "$2" --agent policy --agent-option checkpoint="$3" "${@:4}"
+}
+
+ev_frontier() {  # split name xgx-eval-options...: the frontier agent (its own rules unless told)
+  eval400 "$1" "$2" --agent frontier "${@:3}"
+}
+
+eval400() {  # split name xgx-eval-options...: 400 episodes of val or test (the final table only)
+  local split=$1 name=$2
   shift 2
+  local data=$VAL dir=runs/eval/stop_owner_val400_$name json=$OUT/eval_$name.json
+  if [ "$split" = test ]; then
+    data=$TEST dir=runs/eval/stop_owner_test400_$name json=$OUT/test/eval_$name.json
+  fi
+  make_data
+  mkdir -p "$OUT/test"
+  $XGX eval "$@" --dataset "$data" --episodes 400 --camera 128 --jobs 2 --no-progress --resume \
+    --out-dir "$dir" --json >"$json"
+}
+
+make_data() {  # the val and test episode sets, written once
   [ -f "$VAL" ] || $XGX dataset make --split val --houses 100 --episodes-per-house 4 --out "$VAL"
-  $XGX eval --agent policy --agent-option checkpoint="$ckpt" exploit=true "$@" \
-    --dataset "$VAL" --episodes 400 --camera 128 --jobs 2 --no-progress --resume \
-    --out-dir "runs/eval/stop_owner_val400_$name" --json >"$OUT/eval_$name.json"
+  [ -f "$TEST" ] || $XGX dataset make --split test --houses 100 --episodes-per-house 4 --out "$TEST"
 }
 
 export_il() {  # what load_policy needs, without the optimiser (xgx.agents.policy_agent)
@@ -149,7 +175,7 @@ declare -A SCALE=(
 scale() {  # name minutes: one piece of at most `minutes`; the committed checkpoint is replaced
   read -r mode owner logprob seed <<<"${SCALE[$1]}"
   local resume=(--resume)
-  mkdir -p "$OUT/scale/$1"
+  mkdir -p "$OUT/scale/$1" "runs/train/scale_$1"
   if [ ! -f "runs/train/scale_$1/latest.pt" ] && [ -f "$OUT/scale/$1/latest.pt" ]; then
     resume=(--resume "$OUT/scale/$1/latest.pt")  # a fresh machine: the committed checkpoint
   fi
@@ -157,7 +183,8 @@ scale() {  # name minutes: one piece of at most `minutes`; the committed checkpo
     --config configs/scale_stop_owner.yaml --mode "$mode" --stop-owner "$owner" \
     --convert-stop --ppo.teacher-logprob "$logprob" --seed "$seed" \
     --run-dir "runs/train/scale_$1" --max-minutes "$2" --no-progress "${resume[@]}" \
-    >"$OUT/scale/$1/train.json"
+    >"runs/train/scale_$1/train.json"  # copied when the piece ends: the committed one stays whole
+  cp "runs/train/scale_$1/train.json" "$OUT/scale/$1/train.json"
   cp "runs/train/scale_$1/latest.pt" "$OUT/scale/$1/latest.pt"
   cp "runs/train/scale_$1/curve.csv" "$OUT/scale/$1/curve.csv"
   # one line per piece: how many sessions, frames and hours the row took
@@ -175,8 +202,26 @@ scale_all() {  # minutes: a piece of each run
   done
 }
 
-eval_scale() {  # name
-  ev "scale_$1" "$OUT/scale/$1/latest.pt"
+eval_scale() {  # name split: rows (b), (c), (c') with the exploit module; for PPO also (a)
+  ev_on "$2" "scale_$1" "$OUT/scale/$1/latest.pt" exploit=true
+  if [ "${1%%_*}" = ppo ]; then
+    ev_on "$2" "scale_${1}_noexploit" "$OUT/scale/$1/latest.pt" exploit=false
+  fi
+}
+
+eval_scale_all() {  # split: every finished scaled run
+  for name in xgx_exploit_behaviour_s0 ppo_explorer_s0 xgx_explorer_executed_s0 xgx_exploit_behaviour_s1 ppo_explorer_s1; do
+    if grep -q '"finished": true' "$OUT/scale/$name/train.json" 2>/dev/null; then
+      eval_scale "$name" "$1"
+    fi
+  done
+}
+
+test_refs() {  # the RL start and frontier (both hand-overs) on the test episodes
+  ev_on test il_explorer_as_exploit_handover_frontier "$OUT/il_explorer.pt" exploit=true \
+    stop_owner=exploit convert_stop=true handover=frontier
+  ev_frontier test frontier
+  ev_frontier test frontier_handover_xgx --agent-option handover=xgx
 }
 
 handover() {
@@ -187,16 +232,12 @@ handover() {
   ev il_explorer_as_exploit_handover_frontier runs/il/v2_explorer/latest.pt stop_owner=exploit \
     convert_stop=true handover=frontier
   # frontier with XGX's hand-over (goal z-depth <= 2.5 m, the module's default map)
-  $XGX eval --agent frontier --agent-option handover=xgx --dataset "$VAL" --episodes 400 \
-    --camera 128 --jobs 2 --no-progress --resume \
-    --out-dir runs/eval/stop_owner_val400_frontier_handover_xgx --json \
-    >"$OUT/eval_frontier_handover_xgx.json"
+  ev_frontier val frontier_handover_xgx --agent-option handover=xgx
 }
 
 analysis() {
   # the reference: frontier as in the benchmark's row (its own switch and rules, 128x128)
-  $XGX eval --agent frontier --dataset "$VAL" --episodes 400 --camera 128 --jobs 2 --no-progress \
-    --resume --out-dir runs/eval/stop_owner_val400_frontier --json >"$OUT/eval_frontier.json"
+  ev_frontier val frontier
   # the RL start, converted to stop_owner=exploit, again: the first evaluation predates the facts
   ev il_start_facts runs/il/v2_explorer/latest.pt stop_owner=exploit convert_stop=true
   local dirs=(runs/eval/stop_owner_val400_frontier runs/eval/stop_owner_val400_il_start_facts)
@@ -223,9 +264,11 @@ case "${1:-}" in
   screen2-all) screen2_all ;;
   scale) scale "$2" "$3" ;;
   scale-all) scale_all "$2" ;;
-  eval-scale) eval_scale "$2" ;;
+  eval-scale) eval_scale "$2" "${3:-val}" ;;
+  eval-scale-all) eval_scale_all "${2:-val}" ;;
+  test-refs) test_refs ;;
   analysis) analysis ;;
   handover) handover ;;
   report) .venv/bin/python benchmarks/stop_owner_report.py "$OUT" ;;  # -> $OUT/table.md, $OUT/table.json, $OUT/curves.png
-  *) sed -n 2,27p "$0"; exit 2 ;;
+  *) sed -n 2,32p "$0"; exit 2 ;;
 esac

@@ -50,6 +50,23 @@ SCALE = [
     "ppo_explorer_s0",
     "ppo_explorer_s1",
 ]
+TABLE2 = [  # (row, label, [(seed, eval name, scaled run)])
+    ("a", "(a) IL -> RL with PPO (explorer STOP, no exploit module)",
+     [(0, "scale_ppo_explorer_s0_noexploit", "ppo_explorer_s0"),
+      (1, "scale_ppo_explorer_s1_noexploit", "ppo_explorer_s1")]),
+    ("b", "(b) (a) + the exploit module at inference",
+     [(0, "scale_ppo_explorer_s0", "ppo_explorer_s0"), (1, "scale_ppo_explorer_s1", "ppo_explorer_s1")]),
+    ("c", "(c) XGX: STOP owned by the exploit module, behaviour ratio",
+     [(0, "scale_xgx_exploit_behaviour_s0", "xgx_exploit_behaviour_s0"),
+      (1, "scale_xgx_exploit_behaviour_s1", "xgx_exploit_behaviour_s1")]),
+    ("c'", "(c') XGX as the paper has it (explorer STOP, executed ratio)",
+     [(0, "scale_xgx_explorer_executed_s0", "xgx_explorer_executed_s0")]),
+]  # fmt: skip
+TABLE2_REFS = [  # (eval name, label): the start and the baseline, on both splits
+    ("il_explorer_as_exploit_handover_frontier", "the RL start (IL, converted, frontier's hand-over)"),
+    ("frontier", "frontier, its own hand-over (goal range <= 5 m)"),
+    ("frontier_handover_xgx", "frontier with XGX's hand-over (goal z-depth <= 2.5 m)"),
+]  # fmt: skip
 KEYS = ("success", "spl", "coverage", "scov")
 CURVE_KEYS = (
     ("episode_success", "training success"),
@@ -84,6 +101,73 @@ def running_mean(values: list[float], window: int) -> list[float]:
         finite = [v for v in values[max(0, i - window + 1) : i + 1] if math.isfinite(v)]
         out.append(sum(finite) / len(finite) if finite else float("nan"))
     return out
+
+
+def run_cost(out: Path, run: str) -> str:
+    """`frames (pieces, hours)` of a scaled run, from its train.json and sessions.jsonl."""
+    train = read_json(out / "scale" / run / "train.json") or {}
+    sessions = out / "scale" / run / "sessions.jsonl"
+    pieces = (
+        [json.loads(x) for x in sessions.read_text().splitlines() if x] if sessions.exists() else []
+    )
+    hours = sum(p["piece_seconds"] for p in pieces) / 3600
+    done = "" if train.get("finished") else ", unfinished"
+    return f"{train.get('frames', '?')} ({len(pieces)} piece(s), {hours:.1f} h{done})"
+
+
+def above(a: dict, b: dict, key: str) -> bool:
+    """a's 95% interval lies wholly above b's."""
+    return a[f"{key}_ci95"][0] > b[f"{key}_ci95"][1]
+
+
+def table2(out: Path) -> tuple[list[str], dict, list[str]]:
+    """The Table-2 comparison on val and test, and the issue's checks on it."""
+    evals = {split: {} for split in ("val", "test")}
+    lines = ["## Table 2: the scaled runs (1.536M frames each, the same IL start)", "",
+             "| row | seed | frames (pieces, CPU hours) | val success | val SPL | test success | test SPL |",
+             "|---|---|---|---|---|---|---|"]  # fmt: skip
+    data: dict = {}
+    for row, label, seeds in TABLE2:
+        for seed, name, run in seeds:
+            val = read_json(out / f"eval_{name}.json")
+            test = read_json(out / "test" / f"eval_{name}.json")
+            evals["val"][(row, seed)], evals["test"][(row, seed)] = val, test
+            cells = [fmt(s, k) if s else "-" for s in (val, test) for k in ("success", "spl")]
+            lines.append(f"| {label} | {seed} | {run_cost(out, run)} | " + " | ".join(cells) + " |")
+            data[f"{row} s{seed}"] = {
+                split: {k: s.get(k) for k in ("success", "success_ci95", "spl", "spl_ci95")}
+                for split, s in (("val", val), ("test", test))
+                if s
+            }
+    for name, label in TABLE2_REFS:
+        val, test = (
+            read_json(out / f"eval_{name}.json"),
+            read_json(out / "test" / f"eval_{name}.json"),
+        )
+        evals["val"][name], evals["test"][name] = val, test
+        cells = [fmt(s, k) if s else "-" for s in (val, test) for k in ("success", "spl")]
+        lines.append(f"| {label} | - | - | " + " | ".join(cells) + " |")
+    checks: list[str] = []
+    start = evals["val"]["il_explorer_as_exploit_handover_frontier"]
+    for seed in (0, 1):
+        c_val, b_val = evals["val"].get(("c", seed)), evals["val"].get(("b", seed))
+        if c_val and start:
+            up = c_val["success"] > start["success"] and c_val["spl"] > start["spl"]
+            checks.append(f"(c) seed {seed} above its IL start on val in success and SPL: {up} "
+                          f"({c_val['success']:.3f}/{c_val['spl']:.3f} vs {start['success']:.3f}/{start['spl']:.3f})")  # fmt: skip
+        if c_val and b_val:
+            checks.append(f"(c) seed {seed} above (b) seed {seed} in val success, intervals apart: "
+                          f"{above(c_val, b_val, 'success')}")  # fmt: skip
+        c_test = evals["test"].get(("c", seed))
+        for ref in ("frontier", "frontier_handover_xgx"):
+            f_test = evals["test"][ref]
+            if c_test and f_test:
+                ok = c_test["success"] >= f_test["success"] and c_test["spl"] >= 1.1 * f_test["spl"]
+                checks.append(f"(c) seed {seed} on test: success >= {ref}'s and SPL >= 1.1x: {ok} "
+                              f"({c_test['success']:.3f}/{c_test['spl']:.3f} vs "
+                              f"{f_test['success']:.3f}/{1.1 * f_test['spl']:.3f})")  # fmt: skip
+    lines += ["", *(f"- {c}" for c in checks)] if checks else []
+    return lines, data, checks
 
 
 def main(folder: str) -> None:
@@ -130,6 +214,9 @@ def main(folder: str) -> None:
         )
     if missing:
         lines += ["", "Not run yet: " + ", ".join(missing)]
+    t2_lines, t2, checks = table2(out)
+    lines += ["", *t2_lines]
+    table["table2"] = {"rows": t2, "checks": checks}
     (out / "table.md").write_text("\n".join(lines) + "\n")
     (out / "table.json").write_text(json.dumps(table, indent=1) + "\n")
     candidates = {f"r1 {k}": out / f"curve_screen_{k}.csv" for k in SCREEN}

@@ -12,18 +12,18 @@ what produced it, at which commit, and why it is kept although no command of tod
 from __future__ import annotations
 
 import fnmatch
-import importlib.util
 import re
 import shlex
 import subprocess
 from collections.abc import Iterable
 from pathlib import Path
-from types import ModuleType
 from typing import Any
 
 import pytest
 import torch
 import yaml
+
+from benchmark_scripts import load
 
 ROOT = Path(__file__).resolve().parents[1]
 MANIFEST = "results/archive.yaml"
@@ -337,18 +337,8 @@ def test_the_benchmark_rows_are_named_by_its_script() -> None:
 # ------------------------------------------------------------------ the shipped checkpoint
 
 
-def _export_module() -> ModuleType:
-    spec = importlib.util.spec_from_file_location(
-        "export_agent", ROOT / "benchmarks/export_agent.py"
-    )
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
 def test_the_shipped_checkpoint_has_an_export_command() -> None:
-    export_agent = _export_module()
+    export_agent = load("export_agent")
     assert export_agent.SHIPPED == "results/objectnav/xgx_cpu.pt"
     assert "benchmarks/export_agent.py" in named_by_scripts()[export_agent.SHIPPED]
     shipped = torch.load(ROOT / export_agent.SHIPPED, map_location="cpu", weights_only=False)
@@ -361,7 +351,7 @@ def test_export_keeps_exactly_the_shipped_keys(
     """A tiny checkpoint shaped like `xgx train`'s: the export drops the optimiser state and the
     curve and has the committed file's keys, in its order; `--check` tells a match from a
     different run."""
-    export_agent = _export_module()
+    export_agent = load("export_agent")
     monkeypatch.chdir(tmp_path)
     assert export_agent.main([]) == 2  # no run folder: said, nothing written
     assert not Path(export_agent.SHIPPED).exists()

@@ -3,31 +3,19 @@ issue's check at `low`, missing rows, the time estimate, and the script's rows a
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import re
-import sys
 from pathlib import Path
-from types import ModuleType
 from typing import Any
 
 import pytest
 
+from benchmark_scripts import load
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def report_module() -> ModuleType:
-    spec = importlib.util.spec_from_file_location(
-        "robustness_report", ROOT / "benchmarks/robustness_report.py"
-    )
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module  # its dataclass looks its module up
-    spec.loader.exec_module(module)
-    return module
-
-
-rr = report_module()
+rr = load("robustness_report")
 
 
 def summary(success: float, ci: tuple[float, float], spl: float, episodes: int, **kw: Any) -> dict:

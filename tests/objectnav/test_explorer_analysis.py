@@ -5,16 +5,16 @@ benchmarks/explorer_analysis.py on hand-made episode files, old ones included.""
 from __future__ import annotations
 
 import dataclasses
-import importlib.util
 import json
 import math
 from pathlib import Path
-from types import ModuleType, SimpleNamespace
+from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
 import pytest
 
+from benchmark_scripts import load
 from conftest import box_object, hand_made_house
 from xgx.envs.objectnav.house import Door, Rect
 from xgx.envs.objectnav.navigation import NavGrid
@@ -212,16 +212,6 @@ def test_an_eval_record_carries_the_new_facts(
 # ------------------------------------------------------------------ the analysis script
 
 
-def analysis_module() -> ModuleType:
-    spec = importlib.util.spec_from_file_location(
-        "explorer_analysis", ROOT / "benchmarks/explorer_analysis.py"
-    )
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
 def rec(i: int, category: str, success: bool, **kw: Any) -> dict[str, Any]:
     """A record with every field the analysis reads (a timeout failure unless told)."""
     r = {
@@ -289,7 +279,7 @@ WRONG_OBJECT = {
 
 
 def test_per_category_numbers_by_hand(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
-    ea = analysis_module()
+    ea = load("explorer_analysis")
     frontier, xgx = frontier_and_xgx()
     dirs = [write_eval(tmp_path / "f", frontier), write_eval(tmp_path / "x", xgx)]
     out = tmp_path / "out"
@@ -345,7 +335,7 @@ def test_per_category_numbers_by_hand(tmp_path: Path, capsys: pytest.CaptureFixt
 def test_older_evaluations_say_n_a(tmp_path: Path) -> None:
     """Records from before the facts existed: no crash; the columns they lack are n/a, and a
     kept trace gives the first-seen step and P(STOP) back. Episodes are matched by id."""
-    ea = analysis_module()
+    ea = load("explorer_analysis")
     frontier, _ = frontier_and_xgx()
     old = [{k: v for k, v in r.items() if k not in NEW_FACTS} for r in frontier]
     traced = walk([1.0, 2.0, 3.0, 4.0], seen_from=2)
@@ -371,7 +361,7 @@ def test_older_evaluations_say_n_a(tmp_path: Path) -> None:
 
 
 def test_the_inputs_are_checked(tmp_path: Path) -> None:
-    ea = analysis_module()
+    ea = load("explorer_analysis")
     frontier, xgx = frontier_and_xgx()
     a = write_eval(tmp_path / "a", frontier, sha="one")
     b = write_eval(tmp_path / "b", xgx, sha="two")
@@ -386,7 +376,7 @@ def test_the_inputs_are_checked(tmp_path: Path) -> None:
 
 
 def test_the_output_paths_are_spelled_out_for_the_provenance_check() -> None:
-    ea = analysis_module()
+    ea = load("explorer_analysis")
     assert ea.OUT == "results/objectnav/explorer_analysis"
     for name in ("analysis.json", "analysis.md", "analysis.png"):
         assert f"{ea.OUT}/{name}" in (ROOT / "benchmarks/explorer_analysis.py").read_text()
