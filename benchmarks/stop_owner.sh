@@ -6,6 +6,7 @@
 #   benchmarks/stop_owner.sh il          # behaviour cloning: explorer, exploit keep / drop
 #   benchmarks/stop_owner.sh eval-il     # the IL agents on the 400 val episodes
 #   benchmarks/stop_owner.sh export-il   # the RL runs' start, slim, committed (il_explorer.pt)
+#   benchmarks/stop_owner.sh export-start  # it converted to stop_owner=exploit: xgx train's default
 #   benchmarks/stop_owner.sh screen NAME # one RL screening run (see SCREEN below), 2 processes,
 #                                        # then its evaluation on the 400 val episodes
 #   benchmarks/stop_owner.sh screen-all  # every screening run, in the order of screen_all
@@ -98,6 +99,12 @@ make_data() {  # the val and test episode sets, written once
 export_il() {  # what load_policy needs, without the optimiser (xgx.agents.policy_agent)
   .venv/bin/python -c 'import sys; from xgx.agents.policy_agent import export_policy as e; e(*sys.argv[1:])' \
     runs/il/v2_explorer/latest.pt "$OUT/il_explorer.pt"
+}
+
+export_start() {  # the default start of `xgx train` (xgx.train.rl_config.IL_START): the same
+  # weights, converted to stop_owner=exploit in the file (it records what it was trained with)
+  .venv/bin/python -c 'import sys; from xgx.agents.policy_agent import export_policy as e; e(*sys.argv[1:], "exploit")' \
+    "$OUT/il_explorer.pt" "$OUT/il_start_exploit.pt"
 }
 
 eval_il() {
@@ -257,6 +264,7 @@ case "${1:-}" in
   il) il ;;
   eval-il) eval_il ;;
   export-il) export_il ;;
+  export-start) export_start ;;
   screen) screen "$2"; eval_screen "$2" ;;
   screen-all) screen_all ;;
   eval-screen) eval_screen "$2" ;;
@@ -270,5 +278,5 @@ case "${1:-}" in
   analysis) analysis ;;
   handover) handover ;;
   report) .venv/bin/python benchmarks/stop_owner_report.py "$OUT" ;;  # -> $OUT/table.md, $OUT/table.json, $OUT/curves.png
-  *) sed -n 2,32p "$0"; exit 2 ;;
+  *) sed -n 2,33p "$0"; exit 2 ;;
 esac

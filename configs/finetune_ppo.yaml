@@ -4,6 +4,7 @@
 # PIRLNav schedule: the actor is frozen for the first 60 updates (~31k frames) while the critic
 # head learns, then its learning rate ramps to actor_lr over 60 updates.
 mode: ppo
+stop_owner: explorer  # the default when these runs were made (issue 21 changed it)
 start:
   il_checkpoint: runs/il/cpu_frontier_all/latest.pt
   # these runs started with the IL checkpoint's untrained critic head
@@ -23,6 +24,7 @@ schedule:
   critic_warmup_updates: 60
   actor_ramp_updates: 60
 exploit:
+  handover: xgx  # the paper's switch, the only one then
   delta_m: 2.5
   # the exploit rules these runs were trained with (the defaults before the last-mile study)
   exploit_rules: paper
@@ -31,6 +33,7 @@ run:
   run_dir: runs/train/ppo
   threads: 1
 ppo:
+  anchor_coef: 0.0  # no anchor to the start policy
   epochs: 2
   num_minibatches: 2
   lr: 2.5e-4

@@ -5,6 +5,7 @@
 # sets the mode, stop_owner, teacher ratio, seed and run folder by flags, and runs each in pieces
 # of at most a session (--max-minutes), resuming from the committed checkpoint.
 mode: xgx
+stop_owner: explorer  # benchmarks/stop_owner.sh sets it per run (--stop-owner)
 start:
   il_checkpoint: results/objectnav/stop_owner/il_explorer.pt
   critic_init: auto
@@ -30,6 +31,7 @@ run:
   ckpt_every: 10
   threads: 1
 ppo:
+  teacher_logprob: executed  # set per run (--ppo.teacher-logprob)
   epochs: 2
   num_minibatches: 2
   lr: 2.5e-4

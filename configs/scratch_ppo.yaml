@@ -4,7 +4,9 @@
 # protecting), DD-PPO's learning rate and entropy bonus. One process; with
 # `torchrun --nproc_per_node K` the same file trains DD-PPO on K processes.
 mode: ppo
+stop_owner: explorer  # the default when these runs were made (issue 21 changed it)
 start:
+  il_checkpoint: null  # a fresh policy
   preset: cpu
   critic_init: checkpoint  # the fresh policy's own initialisation
 env:
@@ -26,6 +28,8 @@ run:
   run_dir: runs/train/scratch
   threads: 1
 ppo:
+  teacher_logprob: executed
+  anchor_coef: 0.0
   epochs: 2
   num_minibatches: 2
   lr: 2.5e-4
@@ -33,4 +37,5 @@ ppo:
   entropy_coef: 0.01
   max_grad_norm: 0.5
 exploit:
+  handover: xgx
   delta_m: 2.5  # the default then (this PPO run never hands over)

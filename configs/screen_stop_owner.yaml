@@ -5,6 +5,7 @@
 # Two processes (torchrun) x 4 envs in-process x 64 steps = 512 frames per update, as the
 # runs behind results/objectnav/finetune/ (one process x 8 envs).
 mode: xgx
+stop_owner: explorer  # benchmarks/stop_owner.sh sets it per run (--stop-owner)
 start:
   il_checkpoint: runs/il/v2_explorer/latest.pt
   # these runs started with the IL checkpoint's untrained critic head
@@ -22,12 +23,15 @@ schedule:
   critic_warmup_updates: 60
   actor_ramp_updates: 60
 exploit:
+  handover: xgx  # the paper's switch, the only one then
   delta_m: 2.5
   exploit_rules: default
 run:
   ckpt_every: 10
   threads: 1
 ppo:
+  teacher_logprob: executed  # set per run (--ppo.teacher-logprob)
+  anchor_coef: 0.0  # no anchor: the first round
   epochs: 2
   num_minibatches: 2
   lr: 2.5e-4

@@ -8,6 +8,7 @@
 # - 1,024 frames per update (2 processes x 8 envs x 64 steps) instead of 512.
 # Same budget (384k frames), same start (runs/il/v2_explorer/latest.pt).
 mode: xgx
+stop_owner: explorer  # benchmarks/stop_owner.sh sets it per run (--stop-owner)
 start:
   il_checkpoint: runs/il/v2_explorer/latest.pt
   critic_init: auto
@@ -24,12 +25,14 @@ schedule:
   critic_warmup_updates: 60
   actor_ramp_updates: 60
 exploit:
+  handover: xgx  # the paper's switch (the hofrontier run sets frontier by flag)
   # delta_m: the hand-over preset's (xgx, the default: 2.5 m z-depth; frontier: 5 m range)
   exploit_rules: default
 run:
   ckpt_every: 10
   threads: 1
 ppo:
+  teacher_logprob: executed  # set per run (--ppo.teacher-logprob)
   epochs: 2
   num_minibatches: 2
   lr: 2.5e-4

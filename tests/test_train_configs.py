@@ -83,6 +83,60 @@ OLD_FLAT = {
 }
 
 
+# the effective configs of issue 21's runs, recorded before `xgx train`'s defaults became the
+# measured recipe: the files must keep meaning what their runs were trained with
+_SCREEN1 = {
+    **{k: v for k, v in _FINETUNE.items() if k not in ("ppo", "exploit_rules", "run_dir")},
+    **_FINETUNE["ppo"],  # type: ignore[dict-item]
+    "mode": "xgx",
+    "il_checkpoint": "runs/il/v2_explorer/latest.pt",
+    "scene_repeat_episodes": 8,
+    "num_envs": 4,
+    "exploit_rules": "default",
+    "run_dir": "runs/train/xgx",
+}
+_SCREEN2 = {**_SCREEN1, "critic_init": "auto", "num_envs": 8, "anchor_coef": 0.5}
+STOP_OWNER_RUNS = {
+    "screen_stop_owner": _SCREEN1,
+    "screen_stop_owner_v2": _SCREEN2,
+    "scale_stop_owner": {
+        **_SCREEN2,
+        "il_checkpoint": "results/objectnav/stop_owner/il_explorer.pt",
+        "total_frames": 1536000,
+        "handover": "frontier",
+        "delta_m": 5.0,
+    },
+}
+
+
+@pytest.mark.parametrize("name", sorted(STOP_OWNER_RUNS))
+def test_the_stop_owner_configs_keep_their_meaning(name: str) -> None:
+    cfg = load_config(["--config", str(ROOT / "configs" / f"{name}.yaml")])
+    new = leaves(asdict(cfg))
+    old = {**STOP_OWNER_RUNS[name], "resume": None, "overwrite": False, "device": "auto"}
+    assert new == old
+
+
+def test_the_defaults_are_the_measured_recipe() -> None:
+    """`xgx train` with no flags is row (c) of the scaled runs (configs/scale_stop_owner.yaml with
+    benchmarks/stop_owner.sh's flags for it) from the same weights, converted to stop_owner=exploit
+    in the file (`benchmarks/stop_owner.sh export-start`) instead of by --convert-stop."""
+    recipe = load_config(
+        ["--config", str(ROOT / "configs/scale_stop_owner.yaml"), "--stop-owner", "exploit",
+         "--convert-stop", "--ppo.teacher-logprob", "behaviour"]
+    )  # fmt: skip
+    default = leaves(asdict(load_config([])))
+    differ = {k: (v, default[k]) for k, v in leaves(asdict(recipe)).items() if default[k] != v}
+    assert differ == {
+        "il_checkpoint": (
+            "results/objectnav/stop_owner/il_explorer.pt",
+            "results/objectnav/stop_owner/il_start_exploit.pt",
+        ),
+        "convert_stop": (True, False),
+        "vector": ("sync", "async"),  # where the envs step (in subprocesses: for more cores)
+    }
+
+
 @pytest.mark.parametrize("name", sorted(OLD_FLAT))
 def test_committed_yaml_gives_the_old_effective_config(name: str) -> None:
     cfg = load_config(["--config", str(ROOT / "configs" / f"{name}.yaml")])

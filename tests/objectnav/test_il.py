@@ -13,6 +13,8 @@ import torch
 
 from xgx.envs.objectnav.env import ObjectNavEnv
 from xgx.eval.objectnav import run_episode
+from xgx.policy.stop import StopOwnerError
+from xgx.task.spec import STOP
 from xgx.train.demos import DemosConfig, record
 from xgx.train.il import ILConfig, main, train
 
@@ -147,6 +149,22 @@ def test_the_checkpoint_drives_an_agent(small_dataset: str, demos_dir: str, tmp_
     assert (
         a["trace"]["action"] == b["trace"]["action"] and a["trace"]["probs"] == b["trace"]["probs"]
     )
+    # an explicit conversion written into the export: it runs under stop_owner=exploit without
+    # convert_stop (the exploit module on by default, as only it stops) and acts exactly as the
+    # conversion asked for at run time; the checkpoint itself still refuses without it
+    conv = export_policy(ckpt, tmp_path / "conv.pt", convert_stop_to="exploit")
+    state = torch.load(conv, map_location="cpu", weights_only=False)
+    assert (state["stop_owner"], state["stop_owner_converted_from"]) == ("exploit", "explorer")
+    c = run_episode(env, make_agent("policy", env, checkpoint=str(conv), seed=5), 0, True)
+    asked = make_agent("policy", env, checkpoint=ckpt, stop_owner="exploit", convert_stop=True,
+                       exploit=True, seed=5)  # fmt: skip
+    d = run_episode(env, asked, 0, True)
+    assert "exploit_steps" in c and c["trace"] == d["trace"]
+    assert c["trace"]["probs"] and all(row[STOP] == 0.0 for row in c["trace"]["probs"])
+    with pytest.raises(ValueError, match="only the exploit module stops, so exploit=true"):
+        make_agent("policy", env, checkpoint=str(conv), exploit=False)
+    with pytest.raises(StopOwnerError, match="trained with stop_owner=explorer, not exploit"):
+        make_agent("policy", env, checkpoint=ckpt, stop_owner="exploit")
     # the switch can see the goal through a segmenter instead of the simulator's labels
     agent = make_agent(
         "policy", env, checkpoint=ckpt, exploit=True, segmenter="test_il:everything_is_the_goal"
@@ -213,13 +231,16 @@ def test_stop_owner_exploit_through_bc_inference_and_rl_start(
     args = ["--il-checkpoint", str(ckpt), "--camera", "32x32", "--dataset", small_dataset,
             "--num-envs", "1", "--vector", "sync", "--rollout-steps", "4", "--total-frames", "8",
             "--critic-warmup-updates", "0", "--ppo.num-minibatches", "1", "--no-progress"]  # fmt: skip
-    assert rl.main([*args, "--run-dir", str(tmp_path / "rl0")]) == 1
+    assert rl.main([*args, "--run-dir", str(tmp_path / "rl0"), "--stop-owner", "explorer"]) == 1
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "stop_owner=exploit, not explorer" in err
-    assert rl.main([*args, "--run-dir", str(tmp_path / "rl1"), "--stop-owner", "exploit"]) == 0
+    assert rl.main([*args, "--run-dir", str(tmp_path / "rl1")]) == 0  # exploit: the default
     rl_ckpt = torch.load(tmp_path / "rl1" / "latest.pt", weights_only=False)
     assert rl_ckpt["stop_owner"] == "exploit"
     assert json.loads((tmp_path / "rl1" / "summary.json").read_text())["stop_owner"] == "exploit"
     converted = tmp_path / "rl2"
-    assert rl.main([*args, "--run-dir", str(converted), "--convert-stop"]) == 0
+    assert (
+        rl.main([*args, "--run-dir", str(converted), "--stop-owner", "explorer", "--convert-stop"])
+        == 0
+    )
     assert torch.load(converted / "latest.pt", weights_only=False)["stop_owner"] == "explorer"

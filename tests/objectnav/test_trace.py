@@ -99,6 +99,21 @@ def test_replay_re_renders_what_the_agent_saw(small_dataset: str, tmp_path: Path
     assert written == ["replay_0_success.mp4", "replay_0_success.png"]
 
 
+def test_replay_draws_the_evaluations_switch_distance() -> None:
+    """The goal-distance plot's line is the evaluation's switch, not always the paper's 2.5 m."""
+    from xgx.eval.viewer.replay import switch_distance
+
+    policy = {"agent_options": {"checkpoint": "c.pt", "exploit": True}, "handover": "frontier"}
+    assert switch_distance(policy) == (5.0, "range")
+    assert switch_distance({**policy, "handover": "xgx"}) == (2.5, "z-depth")
+    assert switch_distance({"agent_options": {"handover": "xgx", "delta_m": "2.0"}}) == (
+        2.0,
+        "z-depth",
+    )
+    assert switch_distance({}) == (2.5, "z-depth")  # a summary from before the presets
+    assert switch_distance(policy, delta_m=4.0) == (4.0, "range")  # --delta-m wins
+
+
 def test_summary_intervals_stay_inside_the_metric_range() -> None:
     from xgx.eval.objectnav import summarize
 

@@ -23,8 +23,23 @@ from xgx.train.rl_config import ScheduleConfig
 ROOT = Path(__file__).resolve().parents[2]
 
 
-def tiny_args(dataset: str, run_dir: Path, num_envs: int, frames: int = 48) -> list[str]:
-    return [
+# what these tests were written for, not `xgx train`'s recipe defaults: a fresh policy, the
+# paper's STOP ownership, switch and teacher ratio, no anchor
+FRESH_PAPER = [
+    "--il-checkpoint", "None",
+    "--ppo.anchor-coef", "0",
+    "--stop-owner", "explorer",
+    "--handover", "xgx",
+    "--ppo.teacher-logprob", "executed",
+]  # fmt: skip
+
+
+def tiny_args(
+    dataset: str, run_dir: Path, num_envs: int, frames: int = 48, recipe: bool = False
+) -> list[str]:
+    """A run of a few tiny updates; `recipe`: with `xgx train`'s defaults (the committed IL
+    start, stop_owner=exploit, frontier's hand-over, the behaviour ratio, the anchor)."""
+    return ([] if recipe else FRESH_PAPER) + [
         "--camera", "32x32",
         "--dataset", dataset,
         "--num-envs", str(num_envs),
@@ -307,6 +322,26 @@ def test_older_checkpoints_still_start_and_resume_runs(small_dataset: str, tmp_p
     torch.save(state, run / "latest.pt")
     assert main([*args, "--total-frames", "16", "--resume"]) == 0  # the last flag wins
     assert torch.load(run / "latest.pt", weights_only=False)["frames"] == 16
+
+
+def test_the_default_recipe_trains_from_the_committed_start(
+    small_dataset: str, tmp_path: Path
+) -> None:
+    """`xgx train` without flags but the tiny sizes: from the committed IL start, converted to
+    stop_owner=exploit in the file, with the anchor, and its checkpoint says so."""
+    from xgx.train.rl_config import IL_START
+
+    run = tmp_path / "run"
+    assert main(tiny_args(small_dataset, run, num_envs=1, frames=16, recipe=True)) == 0
+    state = torch.load(run / "latest.pt", weights_only=False)
+    config = state["train_config"]
+    assert (config["mode"], state["stop_owner"], config["start"]["il_checkpoint"]) == (
+        "xgx", "exploit", IL_START
+    )  # fmt: skip
+    assert (config["exploit"]["handover"], config["exploit"]["delta_m"]) == ("frontier", 5.0)
+    assert (config["ppo"]["teacher_logprob"], config["ppo"]["anchor_coef"]) == ("behaviour", 0.5)
+    assert [r["update"] for r in state["curve"]] == [1, 2]
+    assert all(r["anchor_kl"] >= 0.0 for r in state["curve"])
 
 
 @pytest.mark.timeout(300)

@@ -30,7 +30,7 @@ def _checkpoint(tmp_path: Path, kind: str) -> Path:
 
 
 def _critic(path: Path, critic_init: str) -> tuple[torch.Tensor, torch.Tensor]:
-    cfg = TrainConfig()
+    cfg = TrainConfig(stop_owner="explorer")  # the hand-made checkpoints record no ownership
     cfg.start.il_checkpoint = str(path)
     cfg.start.critic_init = critic_init  # type: ignore[assignment]
     policy, _ = load_start(cfg)

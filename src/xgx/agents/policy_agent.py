@@ -30,6 +30,7 @@ from xgx.policy.objectnav_net import PolicyConfig, build_objectnav_policy
 from xgx.policy.stop import (
     StopOwner,
     StopOwnerError,
+    check_owner_name,
     check_stop_owner,
     explorer_may_stop,
     forbidden_actions,
@@ -95,10 +96,17 @@ def checkpoint_handover(path: str | Path) -> HandoverPreset:
     return "frontier" if recorded == "frontier" else "xgx"
 
 
-def export_policy(checkpoint: str | Path, out: str | Path) -> Path:
+def export_policy(
+    checkpoint: str | Path, out: str | Path, convert_stop_to: StopOwner | None = None
+) -> Path:
     """An IL or RL checkpoint without optimiser state and training curve (a third of the size),
     for shipping: what `load_policy` needs, plus where it came from (`exported_from`, its
-    sha256, the training config and progress)."""
+    sha256, the training config and progress).
+
+    `convert_stop_to`: the explicit conversion to another STOP ownership, written into the
+    export (its `stop_owner`; the weights are unchanged, the conversion only masks or unmasks
+    the STOP logit, `xgx.policy.stop`) with `stop_owner_converted_from` saying what it was
+    trained with, so the export runs under the new ownership without `convert_stop`."""
     from xgx.utils.hashing import file_sha256
 
     state = read_checkpoint(Path(checkpoint), required={"model", "policy_config"})
@@ -110,11 +118,16 @@ def export_policy(checkpoint: str | Path, out: str | Path) -> Path:
         "train_config",
         "progress",
         "stop_owner",
+        "stop_owner_converted_from",
         "embodiment",
     )
     slim = {k: state[k] for k in keep if k in state}
     slim["exported_from"] = str(checkpoint)
     slim["exported_from_sha256"] = file_sha256(checkpoint)
+    trained = owner_of(state)
+    if convert_stop_to is not None and check_owner_name(convert_stop_to) != trained:
+        slim["stop_owner"] = convert_stop_to
+        slim["stop_owner_converted_from"] = state.get("stop_owner_converted_from", trained)
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     torch.save(slim, out)
@@ -185,7 +198,7 @@ class PolicyExplorer:
 def policy_agent(
     env: Any,
     checkpoint: str | None = None,
-    exploit: bool = False,
+    exploit: bool | None = None,
     deterministic: bool = False,
     seed: int = 0,
     delta_m: float | None = None,
@@ -202,7 +215,8 @@ def policy_agent(
     device: Device = "cpu",
     handover: HandoverPreset | None = None,
 ) -> PolicyExplorer | CompositeAgent:
-    """`--agent policy`: options `checkpoint` (path), `exploit` (decomposition at inference),
+    """`--agent policy`: options `checkpoint` (path), `exploit` (decomposition at inference;
+    default: on where only the exploit module stops, `stop_owner=exploit`, else off),
     `deterministic` (argmax), `seed` (sampling), `delta_m` (the switch distance; default the
     hand-over preset's, 2.5 m for 'xgx'),
     `stop_owner` (who may call STOP, `xgx.policy.stop`; default: the one the checkpoint was
@@ -240,6 +254,8 @@ def policy_agent(
         raise StopOwnerError(
             f"explorer_stop=true: {checkpoint or 'the policy'} has no STOP (stop_owner={owner})"
         )
+    if exploit is None:  # an explorer without STOP needs the module that stops
+        exploit = not explorer_may_stop(owner)
     if not exploit and not explorer_may_stop(owner):
         raise ValueError(f"stop_owner={owner}: only the exploit module stops, so exploit=true")
     explorer = PolicyExplorer(policy, deterministic=deterministic, seed=seed)

@@ -16,6 +16,11 @@ On the command line every group but `ppo` keeps its old flat flags (`--num-envs`
 are `--ppo.epochs` etc. as before. `--config FILE.yaml` gives the defaults, flags override them;
 an unknown key in the file or a value outside a `Literal`'s choices is refused by name
 (`xgx.utils.config.from_dict`), counts that must be positive are checked by `validate`.
+
+The defaults are the recipe measured in results/objectnav/stop_owner/ (issue 21): from the
+committed behaviour cloning (`IL_START`), STOP owned by the exploit module, the frontier expert's
+hand-over, the `behaviour` teacher ratio, a KL anchor to the start policy, 1.536M frames. The
+configs of older runs pin what they were trained with (tests/test_train_configs.py).
 """
 
 from __future__ import annotations
@@ -41,6 +46,8 @@ from xgx.utils.config import (
 from xgx.utils.device import Device
 
 CHECKPOINT_KIND = "xgx-rl"
+IL_START = "results/objectnav/stop_owner/il_start_exploit.pt"
+"""the default start: `benchmarks/stop_owner.sh export-start`"""
 
 Mode = Literal["ppo", "xgx"]
 Preset = Literal["cpu", "paper"]
@@ -49,16 +56,28 @@ CriticInit = Literal["auto", "zero", "checkpoint"]
 
 def objectnav_ppo() -> PPOConfig:
     """PIRLNav's fine-tuning PPO (2 epochs, 2 minibatches, clip 0.2, grad norm 0.2); `lr` is the
-    critic's, `schedule.actor_lr` the actor's."""
-    return PPOConfig(epochs=2, num_minibatches=2, lr=2.5e-4, entropy_coef=1e-4, max_grad_norm=0.2)
+    critic's, `schedule.actor_lr` the actor's. With the measured choices of
+    results/objectnav/stop_owner/ (issue 21): the exploit module's own probability in the ratio
+    of teacher steps (`behaviour`) and a KL anchor of 0.5 to the start policy."""
+    return PPOConfig(
+        epochs=2,
+        num_minibatches=2,
+        lr=2.5e-4,
+        entropy_coef=1e-4,
+        max_grad_norm=0.2,
+        teacher_logprob="behaviour",
+        anchor_coef=0.5,
+    )
 
 
 @dataclass
 class StartConfig:
     """Where the policy comes from."""
 
-    il_checkpoint: str | None = None
-    """start from this `xgx il` (or `xgx train`) checkpoint; none: a fresh `preset` policy"""
+    il_checkpoint: str | None = IL_START
+    """start from this `xgx il` (or `xgx train`) checkpoint (default: the committed behaviour
+    cloning of the frontier expert, converted to stop_owner=exploit); none: a fresh `preset`
+    policy (then also --ppo.anchor-coef 0)"""
     preset: Preset = "cpu"
     """policy preset when not starting from a checkpoint"""
     convert_stop: bool = False
@@ -96,8 +115,9 @@ class EnvConfig:
 class RolloutConfig:
     """What one process collects per update."""
 
-    num_envs: int = 4
-    """environments per process"""
+    num_envs: int = 8
+    """environments per process (8 x 64 steps: 512 frames per process and update; with 2
+    processes the 1,024 of the measured runs)"""
     vector: Literal["async", "sync"] = "async"
     """environments in subprocesses (async) or in this process (sync)"""
     rollout_steps: int = 64
@@ -108,14 +128,14 @@ class RolloutConfig:
 class ScheduleConfig:
     """The budget and PIRLNav's actor schedule (in updates)."""
 
-    total_frames: int = 100_000
+    total_frames: int = 1_536_000
     """environment steps over all processes; the last rollout is cut to end there (exactly, when
     num_envs x processes divides the frames left: `xgx.train.rl`)"""
     actor_lr: float = 2.5e-5
     """the actor's learning rate after the ramp"""
-    critic_warmup_updates: int = 10
+    critic_warmup_updates: int = 60
     """updates with the actor frozen"""
-    actor_ramp_updates: int = 20
+    actor_ramp_updates: int = 60
     """updates over which the actor's learning rate ramps from 0 to actor_lr"""
 
 
@@ -133,7 +153,7 @@ class DDPPOConfig:
 class ExploitOptions:
     """The exploit module and its switch (xgx mode)."""
 
-    handover: HandoverPreset = "xgx"
+    handover: HandoverPreset = "frontier"
     """when the exploit module takes over (`xgx.exploit.handover`): xgx (the paper: goal z-depth
     <= delta_m) or frontier (the frontier expert's: goal range <= 5 m, a larger map)"""
     delta_m: float | None = None
@@ -177,7 +197,7 @@ class TrainConfig:
 
     mode: Mode = "xgx"
     """xgx: the exploit module acts (teacher-forced) in exploit states; ppo: the policy alone"""
-    stop_owner: StopOwner = "explorer"
+    stop_owner: StopOwner = "exploit"
     """who may call STOP (`xgx.policy.stop`): explorer (the paper), no_teacher_stop (teacher
     STOP steps leave the policy loss) or exploit (the explorer's STOP probability is 0)"""
     start: tyro.conf.OmitArgPrefixes[StartConfig] = field(default_factory=StartConfig)
@@ -221,7 +241,10 @@ def validate(cfg: TrainConfig) -> TrainConfig:
     if cfg.ppo.anchor_coef < 0:
         raise ValueError("--ppo.anchor-coef must not be negative")
     if cfg.ppo.anchor_coef > 0 and cfg.start.il_checkpoint is None:
-        raise ValueError("--ppo.anchor-coef needs --il-checkpoint: the anchor is the start policy")
+        raise ValueError(
+            "--ppo.anchor-coef needs --il-checkpoint: the anchor is the start policy "
+            "(from a fresh policy: --ppo.anchor-coef 0)"
+        )
     for name in ("critic_warmup_updates", "actor_ramp_updates"):
         if getattr(cfg.schedule, name) < 0:
             raise ValueError(f"--{name.replace('_', '-')} must not be negative")
