@@ -27,6 +27,7 @@ import tyro
 from xgx.eval.failures import classify
 from xgx.eval.trace import EpisodeTrace
 from xgx.eval.viewer.draw import colour_depth, draw_line, draw_pose, map_image, stack_frame
+from xgx.exploit.handover import DEFAULT_DELTA_M
 from xgx.task.spec import ACTION_NAMES, CATEGORY_ID
 
 PHASE_RGB = {"explore": (40, 90, 220), "exploit": (245, 140, 20), "fallback": (220, 30, 30)}
@@ -52,8 +53,23 @@ class ReplayConfig:
     """output path without suffix (default: beside the records, replay_{episode}_{class})"""
     video: bool = False
     """also write the MP4"""
-    delta_m: float = 2.5
-    """switch distance drawn on the goal-distance plot"""
+    delta_m: float | None = None
+    """switch distance drawn on the goal-distance plot (default: the evaluation's, from
+    summary.json: its agent's `delta_m` option, else its hand-over preset's)"""
+
+
+def switch_distance(summary: dict[str, Any], delta_m: float | None = None) -> tuple[float, str]:
+    """(metres, what the switch measures) of the evaluation a summary.json describes: `delta_m`
+    if given, else the agent's `delta_m` option, else the default of its hand-over preset
+    (`xgx.exploit.handover`: the goal's z-depth <= 2.5 m for `xgx`, its range <= 5 m for
+    `frontier`); a summary from before the presets were recorded: the paper's."""
+    options = summary.get("agent_options") or {}
+    preset = summary.get("handover") or options.get("handover") or "xgx"
+    measure = "range" if preset == "frontier" else "z-depth"
+    if delta_m is None:
+        given = options.get("delta_m")
+        delta_m = DEFAULT_DELTA_M.get(preset, 2.5) if given in (None, "none") else float(given)
+    return float(delta_m), measure
 
 
 def load_record(path: str | Path, line: int) -> dict[str, Any]:
@@ -90,7 +106,12 @@ def trajectory_map(scene: Any, category: str, trace: EpisodeTrace, upto: int | N
 
 
 def summary_figure(
-    scene: Any, record: dict[str, Any], trace: EpisodeTrace, path: Path, delta_m: float
+    scene: Any,
+    record: dict[str, Any],
+    trace: EpisodeTrace,
+    path: Path,
+    delta_m: float,
+    measure: str = "z-depth",
 ) -> None:
     import matplotlib
 
@@ -130,7 +151,7 @@ def summary_figure(
             label="agent's switch",
             color="k",
         )
-    ad.axhline(delta_m, color="orange", lw=1, label=f"delta {delta_m} m")
+    ad.axhline(delta_m, color="orange", lw=1, label=f"switch: goal {measure} <= {delta_m} m")
     _shade_phases(ad, trace.phase)
     ad.set_ylabel("goal distance (m)")
     ad.set_title("goal in view: distance (gaps: not in view)", fontsize=9)
@@ -263,7 +284,7 @@ def main(argv: list[str]) -> int:
     stem = Path(cfg.out or Path(cfg.records).with_name(f"replay_{cfg.episode}_{label}"))
     stem.parent.mkdir(parents=True, exist_ok=True)
     png = stem.with_suffix(".png")
-    summary_figure(scene, record, trace, png, cfg.delta_m)
+    summary_figure(scene, record, trace, png, *switch_distance(summary, cfg.delta_m))
     written = [str(png)]
     if cfg.video:
         import imageio.v3 as iio
@@ -277,4 +298,4 @@ def main(argv: list[str]) -> int:
     return 0
 
 
-__all__ = ["main", "switch_points", "video_frames"]
+__all__ = ["main", "switch_distance", "switch_points", "video_frames"]
