@@ -1,16 +1,44 @@
 #!/usr/bin/env bash
-# Issue 8: every number in results/objectnav/benchmark/ (tables, bars.png, failures.png, replays/).
-# Resumable: trainings continue from their checkpoints, finished stages and evaluations are
-# skipped (the fine-tuning evaluations are shared with benchmarks/finetune.sh). From scratch on
-# 2 CPU cores this is about 8 hours (demonstrations 32 min, IL 16 min, three RL runs of 384k
-# frames at ~100 steps/s each, 9 evaluations of 400 episodes).
+# Issues 8 and 21: every number in results/objectnav/benchmark/ (tables, bars.png, failures.png,
+# replays/). Resumable: trainings continue from their checkpoints, finished stages and
+# evaluations are skipped. Two row sets (src/xgx/bench/benchmark/stages.py):
+# - main rows (Tables 1-3): the agents of the STOP-ownership study with the exploit module's
+#   default rules (exploit_rules=default) and each agent's default hand-over. Their scaled runs
+#   (1.536M RL frames) are trained in pieces by `benchmarks/stop_owner.sh scale NAME MINUTES`, not
+#   here; the benchmark evaluates a committed checkpoint only once its train.json says
+#   "finished": true (else the row is reported missing, with the frames done):
+#   results/objectnav/stop_owner/scale/ppo_explorer_s0/{latest.pt,train.json} ((a), (b)),
+#   results/objectnav/stop_owner/scale/xgx_exploit_behaviour_s0/{latest.pt,train.json} ((c)),
+#   results/objectnav/stop_owner/scale/xgx_explorer_executed_s0/{latest.pt,train.json} ((c')),
+#   from the IL start results/objectnav/stop_owner/il_explorer.pt (its demonstrations:
+#   results/objectnav/stop_owner/il_explorer.json);
+# - earlier rows (their own table): the paper's exploit rules (exploit_rules=paper), STOP owned
+#   by the explorer, the three RL runs of 384k frames this command trains. From scratch on 2 CPU
+#   cores these are about 8 hours (demonstrations 32 min, IL 16 min, three RL runs at ~100
+#   steps/s each, 9 evaluations of 400 episodes).
 # Outputs of `xgx benchmark objectnav` (src/xgx/bench/benchmark/):
 #   results/objectnav/benchmark/{benchmark.md,benchmark.json,bars.png,failures.png}
-#   results/objectnav/benchmark/eval_{rl_scratch,frontier,il_rl_decomp_seg,xgx_seg}.json (the rows
-#   not shared with benchmarks/finetune.sh), and replays named from the XGX evaluation (its first
+#   results/objectnav/benchmark/eval_{rl_scratch,frontier,il_rl_decomp_seg,xgx_seg}.json (the
+#   earlier rows not shared with benchmarks/finetune.sh),
+#   results/objectnav/benchmark/eval_{scale_b_seg,scale_c_seg}.json (the scaled runs (b) and (c)
+#   with the learned segmenter), and replays named from the earlier XGX evaluation (its first
 #   success, then the first failure of each class, most frequent first; an MP4 of the second):
 #   results/objectnav/benchmark/replays/xgx_{0_success.png,2_goal_never_seen.png}
 #   results/objectnav/benchmark/replays/xgx_1_stopped_at_wrong_object.{png,mp4}
+# Shared rows, evaluated here only when missing (the agent, options and episodes of the script
+# named):
+#   results/objectnav/finetune/eval_{il_alone,a_ppo,il_exploit,b_ppo_exploit,c_xgx}.json
+#   (benchmarks/finetune.sh); results/objectnav/stop_owner/eval_frontier.json and
+#   results/objectnav/stop_owner/eval_il_explorer_as_exploit_handover_frontier.json
+#   (benchmarks/stop_owner.sh analysis, handover; the second was made from
+#   runs/il/v2_explorer/latest.pt, the weights of il_explorer.pt, which a new one uses),
+#   results/objectnav/stop_owner/eval_scale_ppo_explorer_s0_noexploit.json (row (a)),
+#   results/objectnav/stop_owner/eval_scale_ppo_explorer_s0.json (b),
+#   results/objectnav/stop_owner/eval_scale_xgx_exploit_behaviour_s0.json (c),
+#   results/objectnav/stop_owner/eval_scale_xgx_explorer_executed_s0.json (c')
+#   (benchmarks/stop_owner.sh eval-scale NAME).
+# After the benchmark: the two earlier learned-segmenter rows at the segmenter's default masks:
+#   results/objectnav/benchmark/threshold0.5/eval_{il_rl_decomp_seg,xgx_seg}.json
 set -euo pipefail
 export MUJOCO_GL=egl
 .venv/bin/xgx benchmark objectnav "$@"

@@ -1,14 +1,33 @@
-"""The report of `xgx benchmark objectnav`: tables shaped like the paper's, the ordering of our
-rows against the paper's, failure classes, bar and failure charts, replays of XGX episodes."""
+"""The report of `xgx benchmark objectnav`: tables shaped like the paper's on the main rows, the
+earlier rows' own table, the ordering of our rows against the paper's, failure classes, bar and
+failure charts, replays of XGX episodes.
+
+The main rows (`stages.MAIN`) fill Tables 1-3, the bars and the failure chart (XGX: row (c),
+else the earlier XGX row); the earlier rows (`stages.EARLIER`) keep one table of their own and
+their orderings. A row without a result to report (`stages.result_problem`: not evaluated yet,
+training unfinished, ...) is listed with the reason. The replays stay those of the earlier XGX
+rows, which the benchmark evaluated with traces (the study's evaluations have none).
+"""
 
 from __future__ import annotations
 
 import json
 import textwrap
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from xgx.bench.benchmark.stages import CAMERA, VAL, BenchmarkConfig, Method, methods, val_houses
+from xgx.bench.benchmark.stages import (
+    CAMERA,
+    EARLIER,
+    MAIN,
+    VAL,
+    BenchmarkConfig,
+    Method,
+    methods,
+    result_problem,
+    val_houses,
+)
 from xgx.eval import failures
 
 
@@ -20,28 +39,38 @@ def _ci(s: dict[str, Any], key: str, pct: bool = True) -> str:
     return f"{k * s[key]:.1f} [{k * lo:.1f}, {k * hi:.1f}]"
 
 
-def load_results() -> dict[str, dict[str, Any]]:
-    out = {}
+def load_results() -> tuple[dict[str, dict[str, Any]], dict[str, str]]:
+    """The summaries of the rows that have one to report, by key, and why each other row has
+    none (`stages.result_problem`)."""
+    out, missing = {}, {}
     for m in methods():
-        p = Path(m.result)
-        if p.exists():
-            out[m.key] = json.loads(p.read_text())
-    return out
+        why = result_problem(m)
+        if why is None:
+            out[m.key] = json.loads(Path(m.result).read_text())
+        else:
+            missing[m.key] = why
+    return out, missing
 
 
-def failure_table(records_by_key: dict[str, list[dict[str, Any]]]) -> list[str]:
-    keys = [k for k in records_by_key if records_by_key[k]]
+def count_table(counts: Mapping[str, dict[str, int]], episodes: Mapping[str, int]) -> list[str]:
+    """A markdown table of failure classes (rows) by key (columns), then failures / episodes."""
+    keys = list(counts)
     lines = ["| failure class | " + " | ".join(keys) + " |", "|---|" + "---|" * len(keys)]
-    counts = {k: failures.breakdown(records_by_key[k]) for k in keys}
     for c in failures.CLASSES:
         if any(c in counts[k] for k in keys):
             lines.append(f"| {c} | " + " | ".join(str(counts[k].get(c, 0)) for k in keys) + " |")
     lines.append(
         "| **failures / episodes** | "
-        + " | ".join(f"{sum(counts[k].values())} / {len(records_by_key[k])}" for k in keys)
+        + " | ".join(f"{sum(counts[k].values())} / {episodes[k]}" for k in keys)
         + " |"
     )
     return lines
+
+
+def failure_table(records_by_key: dict[str, list[dict[str, Any]]]) -> list[str]:
+    keys = [k for k in records_by_key if records_by_key[k]]
+    counts = {k: failures.breakdown(records_by_key[k]) for k in keys}
+    return count_table(counts, {k: len(records_by_key[k]) for k in keys})
 
 
 def read_records(out_dir: str, n: int) -> list[dict[str, Any]]:
@@ -50,6 +79,18 @@ def read_records(out_dir: str, n: int) -> list[dict[str, Any]]:
         return []
     with path.open() as f:
         return [json.loads(line) for line, _ in zip(f, range(n), strict=False)]
+
+
+def failure_counts(
+    summary: dict[str, Any], records: list[dict[str, Any]]
+) -> tuple[dict[str, int], int] | None:
+    """A row's failure classes and episodes: from its episode records where the evaluation
+    folder is here, else as its summary recorded them (`xgx eval`'s `failures`); None: neither."""
+    if records:
+        return failures.breakdown(records), len(records)
+    if isinstance(summary.get("failures"), dict) and "episodes" in summary:
+        return summary["failures"], summary["episodes"]
+    return None
 
 
 PAPER_ORDER: tuple[tuple[str, float, str, float, str], ...] = (
@@ -68,18 +109,29 @@ PAPER_ORDER: tuple[tuple[str, float, str, float, str], ...] = (
         "+ decomposition < + guidance, both with ground-truth semantics (the paper's: learned)",
     ),
 )
-"""The paper's success orderings (Tables 1 and 2, HM3D, %): (lower key, its success, higher
-key, its success, what the pair is about). The paper's XGX sees a learned segmenter."""
+"""The paper's success orderings (Tables 1 and 2, HM3D, %): (lower row, its success, higher
+row, its success, what the pair is about), the rows named by our earlier rows' keys (`MAIN`
+maps them to the main rows). The paper's XGX sees a learned segmenter."""
+
+EARLIER_ROWS: dict[str, str] = {k: k for k in EARLIER}
+"""`PAPER_ORDER`'s rows on the earlier rows"""
 
 
-def ordering_lines(res: dict[str, dict[str, Any]]) -> list[str]:
-    """One line per paper ordering: ours holds (intervals apart), holds within overlapping
-    intervals, or is reversed."""
+def ordering_lines(
+    res: dict[str, dict[str, Any]],
+    rows: Mapping[str, str] = MAIN,
+    missing: Mapping[str, str] | None = None,
+) -> list[str]:
+    """One line per paper ordering on our `rows` (the paper's row -> our key): ours holds
+    (intervals apart), holds within overlapping intervals, or is reversed; where a row has no
+    result, which of the pair is `missing` (why: the report's list of missing rows)."""
     lines = []
     for lo, lo_paper, hi, hi_paper, what in PAPER_ORDER:
-        a, b = res.get(lo), res.get(hi)
+        a, b = res.get(rows[lo]), res.get(rows[hi])
         if a is None or b is None:
-            lines.append(f"- {what}: paper {lo_paper} < {hi_paper}; ours: not evaluated")
+            gone = [f"`{rows[k]}`" for k in (lo, hi) if rows[k] in (missing or {})]
+            note = f" (missing rows: {', '.join(gone)})" if gone else ""
+            lines.append(f"- {what}: paper {lo_paper} < {hi_paper}; ours: not evaluated{note}")
             continue
         (a_lo, a_hi), (b_lo, b_hi) = a["success_ci95"], b["success_ci95"]
         overlap = a_hi >= b_lo and b_hi >= a_lo
@@ -92,10 +144,39 @@ def ordering_lines(res: dict[str, dict[str, Any]]) -> list[str]:
     return lines
 
 
+MAIN_TABLES: tuple[tuple[str, tuple[str, ...], tuple[str, ...], str], ...] = (
+    (
+        "Table 1: methods (paper Table 1)",
+        ("rl_scratch", "il", "il_rl", "frontier", "xgx_seg", "xgx", "xgx_paper"),
+        ("episodes", "success", "spl", "soft_spl"),
+        "Success | SPL | soft SPL",
+    ),
+    (
+        "Table 2: decomposition and guidance (paper Table 2)",
+        ("il_rl", "il_decomp", "il_rl_decomp_seg", "xgx_seg", "il_rl_decomp", "xgx", "xgx_paper"),
+        ("episodes", "success", "spl", "soft_spl"),
+        "Success | SPL | soft SPL",
+    ),
+    (
+        "Table 3: exploration (paper Table 3)",
+        ("il_rl", "il_rl_decomp", "xgx", "xgx_paper", "frontier"),
+        ("episodes", "success", "coverage", "scov"),
+        "Success | %Cov | SCov",
+    ),
+)
+"""(title, the paper's rows mapped by `MAIN`, columns, their names) of the main tables"""
+EARLIER_TITLE = "Earlier runs: paper's exploit rules, STOP owned by the explorer, 384k frames"
+
+
+def main_keys() -> list[str]:
+    """The main rows' keys, each once, in `MAIN`'s order."""
+    return list(dict.fromkeys(MAIN.values()))
+
+
 def write_report(cfg: BenchmarkConfig) -> dict[str, Any]:
     out = Path(cfg.out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    res = load_results()
+    res, missing = load_results()
     by_key = {m.key: m for m in methods()}
 
     def row(key: str, cols: tuple[str, ...]) -> str:
@@ -115,7 +196,6 @@ def write_report(cfg: BenchmarkConfig) -> dict[str, Any]:
             row(k, cols) for k in keys
         ]
 
-    main_cols = ("episodes", "success", "spl", "soft_spl")
     lines = [
         "# ObjectNav benchmark (procedural MuJoCo houses)",
         "",
@@ -123,50 +203,67 @@ def write_report(cfg: BenchmarkConfig) -> dict[str, Any]:
         f"on the same validation episodes (`{VAL}`, {val_houses()} unseen houses), "
         f"{CAMERA}x{CAMERA} RGB-D;",
         "percentages with 95% intervals (Wilson for success, normal for the others).",
+        "Tables 1-3: the agents of the STOP-ownership study (`results/objectnav/stop_owner/`)",
+        "with the exploit module's default rules and each agent's default hand-over; the earlier",
+        "rows (the paper's rules) keep their own table below.",
     ]
-    lines += table(
-        "Table 1: methods (paper Table 1)",
-        ("rl_scratch", "il", "il_rl", "frontier", "xgx_seg", "xgx"),
-        main_cols,
-        "Success | SPL | soft SPL",
-    )
-    lines += table(
-        "Table 2: decomposition and guidance (paper Table 2)",
-        ("il_rl", "il_decomp", "il_rl_decomp_seg", "xgx_seg", "il_rl_decomp", "xgx"),
-        main_cols,
-        "Success | SPL | soft SPL",
-    )
-    lines += table(
-        "Table 3: exploration (paper Table 3)",
-        ("il_rl", "il_rl_decomp", "xgx", "frontier"),
-        ("episodes", "success", "coverage", "scov"),
-        "Success | %Cov | SCov",
-    )
-    records = {k: read_records(by_key[k].out_dir, cfg.episodes) for k in res}
+    for title, roles, cols, names in MAIN_TABLES:
+        lines += table(title, tuple(MAIN[r] for r in roles), cols, names)
+    earlier_cols = ("episodes", "success", "spl", "soft_spl", "coverage", "scov")
+    lines += table(EARLIER_TITLE, EARLIER, earlier_cols, "Success | SPL | soft SPL | %Cov | SCov")
+    lines += ["", "## Missing rows", ""]
+    lines += [
+        f"- `{k}` ({by_key[k].label}, {by_key[k].perception}): {why}" for k, why in missing.items()
+    ] or ["Every row has its evaluation."]
+    counts = {}
+    for k, s in res.items():
+        c = failure_counts(s, read_records(by_key[k].out_dir, cfg.episodes))
+        if c is not None:
+            counts[k] = c
+
+    def classes(keys: list[str] | tuple[str, ...]) -> list[str]:
+        have = [k for k in keys if k in counts]
+        if not have:
+            return ["No row here has its failure classes."]
+        return count_table({k: counts[k][0] for k in have}, {k: counts[k][1] for k in have})
+
     lines += [
         "",
         "## Ordering against the paper (success)",
         "",
         "The paper's orderings (HM3D; its XGX and decomposition rows see a learned segmenter, so",
-        "the learned rows are compared here) against ours on the rows above. Why ours differ:",
-        "`README.md` beside this file.",
+        "the learned rows are compared here) against ours on the main rows (XGX: row (c) of the",
+        "STOP-ownership study). Why ours differ: `README.md` beside this file.",
         "",
-        *ordering_lines(res),
+        *ordering_lines(res, MAIN, missing),
+        "",
+        "The same on the earlier rows:",
+        "",
+        *ordering_lines(res, EARLIER_ROWS, missing),
         "",
         "## Failures (`xgx.eval.failures`, rules in docs/metrics.md)",
         "",
-        *failure_table(records),
+        "Main rows:",
+        "",
+        *classes(main_keys()),
+        "",
+        "Earlier rows:",
+        "",
+        *classes(EARLIER),
         "",
     ]
     (out / "benchmark.md").write_text("\n".join(lines) + "\n")
     report = {
         "validation": VAL,
+        "rows": {"main": main_keys(), "earlier": list(EARLIER)},
+        "missing": missing,
         "methods": {
             k: {
                 "label": by_key[k].label,
                 "perception": by_key[k].perception,
                 "training": by_key[k].frames,
-                "failures": failures.breakdown(records[k]) if records.get(k) else None,
+                "exploit_rules": by_key[k].exploit_rules,
+                "failures": counts[k][0] if k in counts else None,
                 **{
                     c: s.get(c)
                     for c in ("episodes", "success", "spl", "soft_spl", "coverage", "scov")
@@ -182,10 +279,11 @@ def write_report(cfg: BenchmarkConfig) -> dict[str, Any]:
     }
     (out / "benchmark.json").write_text(json.dumps(report, indent=2) + "\n")
     _bar_chart(res, by_key, out / "bars.png")
-    # our main XGX row sees ground-truth semantics (the learned segmenter's row is far lower)
-    xgx_records = records.get("xgx") or records.get("xgx_seg") or []
-    if xgx_records:
-        _failure_chart(xgx_records, out / "failures.png")
+    # XGX with ground-truth semantics (the learned segmenter's row is far lower): row (c), else
+    # the earlier XGX row
+    xgx = next((k for k in (MAIN["xgx"], "xgx") if k in counts), None)
+    if xgx is not None:
+        _failure_chart(*counts[xgx], xgx, out / "failures.png")
     return report
 
 
@@ -196,7 +294,7 @@ def _bar_chart(res: dict[str, dict[str, Any]], by_key: dict[str, Method], path: 
     import matplotlib.pyplot as plt
     import numpy as np
 
-    keys = [m.key for m in methods() if m.key in res]
+    keys = [k for k in main_keys() if k in res]
     fig, ax = plt.subplots(figsize=(11, 4.5), dpi=110)
     x = np.arange(len(keys))
     for off, metric, colour in ((-0.2, "success", "#3b6fb6"), (0.2, "spl", "#e08a2c")):
@@ -221,20 +319,19 @@ def _bar_chart(res: dict[str, dict[str, Any]], by_key: dict[str, Method], path: 
     plt.close(fig)
 
 
-def _failure_chart(records: list[dict[str, Any]], path: Path) -> None:
+def _failure_chart(counts: dict[str, int], episodes: int, key: str, path: Path) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    counts = failures.breakdown(records)
     total = sum(counts.values())
     fig, ax = plt.subplots(figsize=(7, 3.5), dpi=110)
     names = list(counts)[::-1]
     ax.barh(names, [100 * counts[n] / max(total, 1) for n in names], color="#b6473b")
     for i, n in enumerate(names):
         ax.text(100 * counts[n] / max(total, 1) + 0.5, i, str(counts[n]), va="center", fontsize=8)
-    ax.set_xlabel(f"% of XGX's {total} failures ({len(records)} episodes)")
+    ax.set_xlabel(f"% of XGX's {total} failures ({episodes} episodes, row {key})")
     ax.set_title("Why XGX fails (automatic classes, docs/metrics.md)", fontsize=10)
     fig.tight_layout()
     fig.savefig(path)
