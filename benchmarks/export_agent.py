@@ -1,10 +1,11 @@
 """Export the shipped XGX agent, results/objectnav/xgx_cpu.pt, from the run that trained it.
 
-The run is the best XGX fine-tuning measured so far (issue 21): `benchmarks/stop_owner.sh screen2
-xgx_exploit_behaviour_hofrontier` (`xgx train --config configs/screen_stop_owner_v2.yaml` with the flags that
-stage gives, run folder runs/train/screen2_xgx_exploit_behaviour_hofrontier/, not in the repository); `make demo`
-loads the export. The agent shipped before it (benchmarks/finetune.sh's run, the paper's STOP
-ownership) is kept beside it (results/archive.yaml). The export is `xgx.agents.policy_agent.export_policy`: the trainer's checkpoint
+The run is the best XGX fine-tuning measured so far (issue 21): row (c) of the scaled runs,
+seed 0, `benchmarks/stop_owner.sh scale xgx_exploit_behaviour_s0 MINUTES` (`xgx train`'s default
+recipe, 1.536M frames; its checkpoint is committed,
+results/objectnav/stop_owner/scale/xgx_exploit_behaviour_s0/latest.pt); `make demo` loads the
+export. The first shipped agent (benchmarks/finetune.sh's run, the paper's STOP ownership) is
+kept beside it (results/archive.yaml). The export is `xgx.agents.policy_agent.export_policy`: the trainer's checkpoint
 without its optimiser state and training curve (what `load_policy` needs, plus the training
 config and progress), with `exported_from` (the path as given here) and its sha256.
 
@@ -28,7 +29,7 @@ import torch
 from xgx.agents.policy_agent import export_policy
 from xgx.utils.checkpoint import read_checkpoint
 
-RUN_CHECKPOINT = "runs/train/screen2_xgx_exploit_behaviour_hofrontier/latest.pt"
+RUN_CHECKPOINT = "results/objectnav/stop_owner/scale/xgx_exploit_behaviour_s0/latest.pt"
 SHIPPED = "results/objectnav/xgx_cpu.pt"
 
 
@@ -73,9 +74,10 @@ def main(argv: list[str] | None = None) -> int:
         "--check", action="store_true", help="compare the export with --out, write nothing"
     )
     args = parser.parse_args(argv)
-    if not Path(args.checkpoint).exists():  # the run folder is not in the repository
+    if not Path(args.checkpoint).exists():
         sys.stderr.write(
-            f"{args.checkpoint} does not exist: train it first (benchmarks/stop_owner.sh screen2 xgx_exploit_behaviour_hofrontier)\n"
+            f"{args.checkpoint} does not exist: train it first "
+            "(benchmarks/stop_owner.sh scale xgx_exploit_behaviour_s0 MINUTES, until finished)\n"
         )
         return 2
     if args.check:
