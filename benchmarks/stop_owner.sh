@@ -249,7 +249,7 @@ analysis() {
   ev il_start_facts runs/il/v2_explorer/latest.pt stop_owner=exploit convert_stop=true
   local dirs=(runs/eval/stop_owner_val400_frontier runs/eval/stop_owner_val400_il_start_facts)
   local names=(frontier il_start)
-  for name in screen2_xgx_exploit_behaviour screen2_xgx_exploit_executed scale_xgx_exploit_behaviour_s0 scale_xgx_exploit_behaviour_s1 scale_xgx_explorer_executed_s0 scale_ppo_explorer_s0 scale_ppo_explorer_s0_noexploit; do
+  for name in il_explorer_as_exploit_handover_frontier screen2_xgx_exploit_behaviour screen2_xgx_exploit_executed scale_xgx_exploit_behaviour_s0 scale_xgx_exploit_behaviour_s1 scale_xgx_explorer_executed_s0 scale_ppo_explorer_s0 scale_ppo_explorer_s0_noexploit; do
     if [ -f "runs/eval/stop_owner_val400_$name/summary.json" ]; then
       dirs+=("runs/eval/stop_owner_val400_$name")
       names+=("$name")
