@@ -20,6 +20,8 @@
 #                                        # runs/train/scale_NAME, or on a fresh machine the
 #                                        # committed $OUT/scale/NAME/latest.pt, and replaces it
 #   benchmarks/stop_owner.sh scale-all MINUTES   # a piece of each scaled run, in order
+#   benchmarks/stop_owner.sh queue MINUTES   # within MINUTES: the scaled runs in order, each
+#                                        # continued until finished, then evaluated on val
 #   benchmarks/stop_owner.sh eval-scale NAME [test]  # a finished scaled run on the 400 val
 #                                        # episodes (or the 400 test ones: the final table only);
 #                                        # a PPO run also without the exploit module, row (a)
@@ -180,6 +182,7 @@ declare -A SCALE=(
 )
 
 scale() {  # name minutes: one piece of at most `minutes`; the committed checkpoint is replaced
+  if finished "$1"; then echo "scale $1: finished" >&2; return 0; fi
   read -r mode owner logprob seed <<<"${SCALE[$1]}"
   local resume=(--resume)
   mkdir -p "$OUT/scale/$1" "runs/train/scale_$1"
@@ -201,6 +204,21 @@ line = {"date": time.strftime("%Y-%m-%dT%H:%M:%S"), "frames": s["frames"], "fini
         "piece_seconds": round(s["invocation_seconds"], 1), "run_seconds": round(s["seconds"], 1),
         "commit": subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True).stdout.strip()}
 open(sys.argv[2], "a").write(json.dumps(line) + "\n")' "$OUT/scale/$1/train.json" "$OUT/scale/$1/sessions.jsonl"
+}
+
+finished() {  # name: the scaled run's committed summary says it is done
+  grep -q '"finished": true' "$OUT/scale/$1/train.json" 2>/dev/null
+}
+
+queue() {  # minutes: the scaled runs in order within a time budget (a session), each one
+  # continued until it is finished, then evaluated on the 400 val episodes; rerun to go on
+  local end=$(($(date +%s) + $1 * 60)) left name
+  for name in xgx_exploit_behaviour_s0 ppo_explorer_s0 xgx_explorer_executed_s0 xgx_exploit_behaviour_s1 ppo_explorer_s1; do
+    left=$(((end - $(date +%s)) / 60))
+    if [ "$left" -lt 10 ]; then break; fi
+    if ! finished "$name"; then scale "$name" "$left"; fi
+    if finished "$name"; then eval_scale "$name" val; fi
+  done
 }
 
 scale_all() {  # minutes: a piece of each run
@@ -272,11 +290,12 @@ case "${1:-}" in
   screen2-all) screen2_all ;;
   scale) scale "$2" "$3" ;;
   scale-all) scale_all "$2" ;;
+  queue) queue "$2" ;;
   eval-scale) eval_scale "$2" "${3:-val}" ;;
   eval-scale-all) eval_scale_all "${2:-val}" ;;
   test-refs) test_refs ;;
   analysis) analysis ;;
   handover) handover ;;
   report) .venv/bin/python benchmarks/stop_owner_report.py "$OUT" ;;  # -> $OUT/table.md, $OUT/table.json, $OUT/curves.png
-  *) sed -n 2,33p "$0"; exit 2 ;;
+  *) sed -n 2,35p "$0"; exit 2 ;;
 esac
