@@ -2,7 +2,9 @@
 same episode file: per agent, overall and per goal category, success and SPL with 95% intervals,
 coverage, how often and how soon the goal came into view, the explorer's P(STOP), and whether the
 agent uses the houses' room priors; then the episodes the reference agent (the first name, e.g.
-frontier) succeeds in and another fails, by the other's failure class and by category.
+frontier) succeeds in and another fails, by the other's failure class and by category; and where
+the SPL goes on the episodes every agent succeeds in (steps before and after the goal was first
+seen, path over geodesic, collisions).
 
     python benchmarks/explorer_analysis.py DIR [DIR ...] --names A B ... \\
         [--out results/objectnav/explorer_analysis] [--max-steps 500]
@@ -277,6 +279,36 @@ def load_folders(dirs: list[str], names: list[str]) -> tuple[dict[str, list[dict
     return {n: [by_agent[n][k] for k in common] for n in names}, sources
 
 
+def common_successes(records: dict[str, list[dict[str, Any]]]) -> dict[str, Any]:
+    """Where the SPL goes, on the episodes every agent succeeds in (so each agent's path ends at
+    the goal and the numbers compare like with like): per agent, SPL, steps, the steps before
+    the goal was first seen and after it, path length over the geodesic distance, collisions
+    (means with 95% intervals; None where the records lack the field)."""
+    names = list(records)
+    common = [
+        k for k in range(len(records[names[0]])) if all(records[a][k]["success"] for a in names)
+    ]
+    agents = {}
+    for a in names:
+        rs = [records[a][k] for k in common]
+        seen = [
+            (float(r["num_steps"]), float(s))
+            for r in rs
+            if (s := first_seen(r)) not in (MISSING, None)
+        ]
+        ratios = [float(r["path_length"]) / float(r["geodesic_distance"]) for r in rs
+                  if r.get("path_length") is not None and r.get("geodesic_distance")]  # fmt: skip
+        agents[a] = {
+            "spl": mean([float(r["spl"]) for r in rs], 0.0, 1.0),
+            "steps": mean([float(r["num_steps"]) for r in rs], 0.0),
+            "steps_before_seen": mean([s for _, s in seen], 0.0),
+            "steps_after_seen": mean([n - s for n, s in seen], 0.0),
+            "path_over_geodesic": mean(ratios, 1.0),
+            "collisions": mean([float(r["collisions"]) for r in rs if "collisions" in r], 0.0),
+        }
+    return {"episodes": len(common), "agents": agents}
+
+
 def analyse(records: dict[str, list[dict[str, Any]]], max_steps: int = MAX_STEPS) -> dict[str, Any]:
     """The whole analysis (see the module docstring): `agents` (name -> overall and per-category
     statistics) and `reference_wins` (other name -> `reference_wins`)."""
@@ -287,6 +319,7 @@ def analyse(records: dict[str, list[dict[str, Any]]], max_steps: int = MAX_STEPS
         "episodes": len(records[ref]),
         "categories": categories_of(records[ref]),
         "agents": {n: agent_stats(records[n]) for n in names},
+        "common_successes": common_successes(records),
         "reference_wins": {
             n: reference_wins(records[ref], records[n], max_steps) for n in names[1:]
         },
@@ -339,6 +372,23 @@ def row(label: str, s: dict[str, Any]) -> str:
     return "| " + " | ".join(cells) + " |"
 
 
+def common_lines(c: dict[str, Any]) -> list[str]:
+    """The section of `common_successes`."""
+    return [
+        f"## Where the SPL goes: the {c['episodes']} episodes every agent succeeds in",
+        "",
+        "| agent | SPL | steps | steps before the goal was first seen | steps after | "
+        "path / geodesic | collisions |",
+        "|---|---|---|---|---|---|---|",
+        *(
+            f"| {n} | {fmt(a['spl'])} | {fmt(a['steps'], 1)} | {fmt(a['steps_before_seen'], 1)} | "
+            f"{fmt(a['steps_after_seen'], 1)} | {fmt(a['path_over_geodesic'], 2)} | "
+            f"{fmt(a['collisions'], 1)} |"
+            for n, a in c["agents"].items()
+        ),
+    ]
+
+
 def markdown(result: dict[str, Any], sources: dict[str, Any]) -> str:
     ref = result["reference"]
     agents = result["agents"]
@@ -361,6 +411,8 @@ def markdown(result: dict[str, Any], sources: dict[str, Any]) -> str:
         "",
         *COLUMNS,
         *(row(n, a["overall"]) for n, a in agents.items()),
+        "",
+        *common_lines(result["common_successes"]),
         "",
         "## Per goal category",
         "",

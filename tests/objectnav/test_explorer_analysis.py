@@ -332,6 +332,25 @@ def test_per_category_numbers_by_hand(tmp_path: Path, capsys: pytest.CaptureFixt
     assert "| stopped_at_wrong_object | 1 |" in md and "| toilet | 1 | 0 |" in md
 
 
+def test_where_the_spl_goes_on_the_episodes_both_succeed_in() -> None:
+    """Episodes 0, 3 and 5 are the ones both agents succeed in (see `frontier_and_xgx`)."""
+    ea = load("explorer_analysis")
+    frontier, xgx = frontier_and_xgx()
+    xgx[0].update(path_length=6.0, geodesic_distance=3.0, collisions=2)
+    c = ea.common_successes({"frontier": frontier, "xgx": xgx})
+    assert c["episodes"] == 3
+    f, x = c["agents"]["frontier"], c["agents"]["xgx"]
+    assert f["spl"]["mean"] == pytest.approx((0.6 + 0.9 + 0.3) / 3)
+    assert f["steps_before_seen"]["mean"] == pytest.approx((30 + 20 + 50) / 3)
+    assert f["steps_after_seen"]["mean"] == pytest.approx((30 + 40 + 10) / 3)  # 60 steps each
+    assert x["steps_before_seen"]["mean"] == pytest.approx((8 + 20 + 20) / 3)
+    assert x["path_over_geodesic"]["mean"] == 2.0 and x["collisions"]["n"] == 1
+    assert f["path_over_geodesic"] is None and f["collisions"] is None  # fields absent: n/a
+    lines = ea.common_lines(c)
+    assert lines[0] == "## Where the SPL goes: the 3 episodes every agent succeeds in"
+    assert lines[-2].startswith("| frontier | 0.600 [") and lines[-2].endswith("| n/a | n/a |")
+
+
 def test_older_evaluations_say_n_a(tmp_path: Path) -> None:
     """Records from before the facts existed: no crash; the columns they lack are n/a, and a
     kept trace gives the first-seen step and P(STOP) back. Episodes are matched by id."""
