@@ -6,6 +6,8 @@
 #                                        # the run is finished, its export and evaluation
 #   benchmarks/segmenter.sh recipe-eval  # (again) the export and evaluation of the finished run
 #   benchmarks/segmenter.sh speed        # per-frame inference time of both networks, one core
+#   benchmarks/segmenter.sh operating-point  # choose SEG's operating point on whole episodes of
+#                                        # training houses and record it in SEG (issue 18 item 3)
 # CPU only, one torch thread; check `uptime` first: the machine is shared.
 set -euo pipefail
 export MUJOCO_GL=egl
@@ -108,10 +110,23 @@ recipe_eval() {
   # + results/objectnav/segmenter_lastmile_episodes.jsonl.gz
 }
 
+# The operating point of $SEG (issue 18 item 3; benchmarks/segmenter_operating_point.py, whose
+# docstring has the grid, the criterion and why houses 900000-900049): 18 points, each an
+# `xgx eval --agent policy` of results/objectnav/xgx_cpu.pt with the exploit module and the
+# segmenter on 100 whole episodes (made on first use: data/objectnav/train_oppoint_g6_50x2.json.gz),
+# resumed point by point under runs/segmenter_operating_point/. The chosen point is recorded in
+# $SEG (weights untouched), so `--agent policy segmenter=$SEG` runs at it by default; a later
+# export_seg writes a file without one (new weights), and this stage is to be run again.
+operating_point() {
+  .venv/bin/python benchmarks/segmenter_operating_point.py --segmenter "$SEG" --jobs 2 --write \
+    --out results/objectnav/segmenter_operating_point.json
+}
+
 case "${1:-first}" in
   first) first_train; first_eval; thresholds ;;
   recipe) recipe "$2" ;;
   recipe-eval) recipe_eval ;;
+  operating-point) operating_point ;;
   speed) .venv/bin/python benchmarks/segmenter_speed.py --out "$OUT/segmenter_speed.json" ;;  # -> results/objectnav/segmenter_speed.json
-  *) sed -n 2,9p "$0"; exit 2 ;;
+  *) sed -n 2,11p "$0"; exit 2 ;;
 esac

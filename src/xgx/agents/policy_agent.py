@@ -8,11 +8,14 @@ step with the executed action as the previous action (DESIGN section 6), exploit
 Checkpoints are any file with `policy_config` and `model` (IL and RL checkpoints both are).
 A checkpoint records the embodiment it was trained with (`xgx.task.embodiment`; none recorded:
 habitat); run in an environment of another, `policy_agent` warns on stderr, naming both.
+With a learned segmenter the agent runs at the operating point its checkpoint records unless
+an option says otherwise (`effective_operating_point`).
 """
 
 from __future__ import annotations
 
 import sys
+from collections.abc import Mapping
 from dataclasses import fields
 from pathlib import Path
 from typing import Any
@@ -25,6 +28,7 @@ from xgx.exploit.evidence import EvidenceConfig
 from xgx.exploit.handover import HandoverPreset
 from xgx.exploit.handover import handover as handover_configs
 from xgx.exploit.module import ExploitRules
+from xgx.perception.interface import Segmenter
 from xgx.policy.actor_critic import RecurrentActorCritic
 from xgx.policy.objectnav_net import PolicyConfig, build_objectnav_policy
 from xgx.policy.stop import (
@@ -42,6 +46,8 @@ from xgx.utils.device import Device, resolve_device
 from xgx.utils.seeding import episode_seed
 
 OBS_KEYS = ("rgb", "depth", "objectgoal", "gps", "compass")
+EVIDENCE_SETTINGS = ("goal_evidence", "confirm_frames", "confirm_probability")
+"""the operating point's settings that are `EvidenceConfig` fields"""
 
 
 def obs_to_batch(obs: dict[str, Any]) -> dict[str, torch.Tensor]:
@@ -208,9 +214,11 @@ def policy_agent(
     convert_stop: bool = False,
     threads: int = 1,
     segmenter: str | None = None,
-    threshold: float = 0.5,
-    min_component_pixels: int = 0,
-    goal_evidence: bool = True,
+    threshold: float | None = None,
+    min_component_pixels: int | None = None,
+    goal_evidence: bool | None = None,
+    confirm_frames: int | None = None,
+    confirm_probability: float | None = None,
     exploit_rules: ExploitRules = "default",
     device: Device = "cpu",
     handover: HandoverPreset | None = None,
@@ -227,8 +235,14 @@ def policy_agent(
     environment gains nothing from more, and several evaluations side by side lose a lot),
     `segmenter` (with `exploit`: the switch and the exploit module see the goal through this
     learned segmenter checkpoint, or an external `module:factory`, instead of the simulator's
-    labels; `threshold` and `min_component_pixels` as `xgx segmenter eval`; `goal_evidence`
-    false: act on each frame's segmenter pixels as they come, `xgx.exploit.evidence`), `exploit_rules`
+    labels), its operating point (`xgx.perception.segmenter`): `threshold` and
+    `min_component_pixels` (the labels, as `xgx segmenter eval`), `goal_evidence` (false: act on
+    each frame's segmenter pixels as they come, `xgx.exploit.evidence`), `confirm_frames` and
+    `confirm_probability` (the goal evidence's); each None by default: the one the segmenter's
+    checkpoint records, else threshold 0.5, no region filter and `EvidenceConfig`'s defaults
+    (always those for a `module:factory` segmenter, which has no checkpoint); a value given
+    always wins, and the agent's `operating_point` says what it runs with and where each
+    setting came from (`effective_operating_point`; None without a segmenter), `exploit_rules`
     ('default' or 'paper': `xgx.exploit.module.exploit_config`), `device` (where the policy
     runs: cpu, cuda or auto; `xgx eval --device` sets it; a policy passed in stays where it is),
     `handover` (`xgx.exploit.handover`: 'xgx', the paper's switch on the goal's z-depth, or
@@ -266,11 +280,21 @@ def policy_agent(
                 "--agent policy: segmenter= needs exploit=true (only the switch sees it)"
             )
         return explorer
-    goal_source = None
+    given: dict[str, Any] = {
+        "threshold": threshold,
+        "min_component_pixels": min_component_pixels,
+        "goal_evidence": goal_evidence,
+        "confirm_frames": confirm_frames,
+        "confirm_probability": confirm_probability,
+    }
+    evidence: dict[str, Any] = {k: given[k] for k in EVIDENCE_SETTINGS if given[k] is not None}
+    goal_source, point = None, None
     if segmenter is not None:
         from xgx.perception.external import load_segmenter
 
         goal_source = load_segmenter(segmenter, threshold, min_component_pixels)
+        point = effective_operating_point(goal_source, given)
+        evidence = {k: point[k] for k in EVIDENCE_SETTINGS}
     if handover is None:
         handover = "xgx" if checkpoint is None else checkpoint_handover(checkpoint)
     switch, exploit_cfg = handover_configs(handover, exploit_rules, delta_m)
@@ -282,8 +306,39 @@ def policy_agent(
         segmenter=goal_source,
         tilt=tilt_of(env),
         task=task_of(env),
-        evidence=EvidenceConfig(goal_evidence=goal_evidence),
+        evidence=EvidenceConfig(**evidence),
     )
     agent.stop_owner = owner
     agent.handover = handover
+    # what the goal is seen with, for the record (CompositeAgent does not declare it yet)
+    agent.operating_point = point  # type: ignore[attr-defined]
     return agent
+
+
+def effective_operating_point(segmenter: Segmenter, given: Mapping[str, Any]) -> dict[str, Any]:
+    """The operating point an agent runs `segmenter` with (`xgx.perception.segmenter`): each
+    of `OPERATING_POINT_SETTINGS` as `given` (not None), else as the segmenter's checkpoint
+    records it, else the default (`LABEL_DEFAULTS`, `EvidenceConfig`'s), with `from`: which of
+    'option', 'checkpoint', 'default' for each. The labels' settings are None ('not applicable')
+    for a segmenter not loaded from a checkpoint (a `module:factory` sets its own)."""
+    from xgx.perception.segmenter import (
+        LABEL_DEFAULTS,
+        OPERATING_POINT_SETTINGS,
+        LearnedSegmenter,
+        operating_setting,
+    )
+
+    recorded = segmenter.operating_point if isinstance(segmenter, LearnedSegmenter) else None
+    evidence = EvidenceConfig()
+    defaults = {**LABEL_DEFAULTS, **{k: getattr(evidence, k) for k in EVIDENCE_SETTINGS}}
+    values: dict[str, Any] = {}
+    sources: dict[str, str] = {}
+    for key in OPERATING_POINT_SETTINGS:
+        values[key], sources[key] = operating_setting(recorded, key, given.get(key), defaults[key])
+    if isinstance(segmenter, LearnedSegmenter):  # as it runs (resolved the same way on loading)
+        values["threshold"] = segmenter.threshold
+        values["min_component_pixels"] = segmenter.min_component_pixels
+    else:
+        for key in LABEL_DEFAULTS:
+            values[key], sources[key] = None, "not applicable"
+    return {**values, "from": sources}

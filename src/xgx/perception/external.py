@@ -18,7 +18,10 @@ boolean mask) and wrap it::
 and expose a zero-argument factory `my_module:make_segmenter` returning it. `load_segmenter`
 accepts either a checkpoint of the learned segmenter (`*.pt`) or such a `module:factory`, and so
 does the `exploit_lastmile_learned` agent (`--agent-option segmenter=my_module:make_segmenter`).
-No code of xgx needs to change.
+No code of xgx needs to change. Such a segmenter has no checkpoint, so no recorded operating
+point (`xgx.perception.segmenter`): the agents run the goal evidence at its defaults unless
+given (`--agent-option confirm_frames=3 confirm_probability=0.95`), and its factory sets its
+own threshold.
 """
 
 from __future__ import annotations
@@ -90,10 +93,15 @@ class DetectorSegmenter:
 
 
 def load_segmenter(
-    spec: str, threshold: float = 0.5, min_component_pixels: int = 0, **kwargs: Any
+    spec: str,
+    threshold: float | None = None,
+    min_component_pixels: int | None = None,
+    **kwargs: Any,
 ) -> Segmenter:
     """A learned-segmenter checkpoint (`path.pt`, with its `threshold` and
-    `min_component_pixels`) or a factory `module:function(**kwargs)`."""
+    `min_component_pixels`; None: the checkpoint's operating point, else 0.5 and 0,
+    `LearnedSegmenter.from_checkpoint`) or a factory `module:function(**kwargs)` (which has no
+    checkpoint: the two do not apply to it)."""
     if spec.endswith(".pt"):
         return LearnedSegmenter.from_checkpoint(spec, threshold, min_component_pixels)
     module, sep, attr = spec.partition(":")

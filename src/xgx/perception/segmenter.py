@@ -7,10 +7,21 @@ anything else, where `rgb` is uint8 (H, W, 3) and `depth` float32 metres, (H, W,
 (`CompositeAgent(..., segmenter=...)`), so any object with this method plugs in: the simulator's
 labels (`GroundTruthSegmenter`, the paper's upper bound, Table 2 row 4), the RGB-D network trained
 here (`LearnedSegmenter`), or an external detector (`xgx.perception.external`).
+
+Operating point: a learned segmenter's checkpoint may record the settings an agent runs it with
+(`operating_point`: the labels' `threshold` and `min_component_pixels`, the goal evidence's
+`goal_evidence`, `confirm_frames` and `confirm_probability`, and where they were chosen:
+`chosen_on`, `criterion`, `command`, the measured `success` and `spl`), written into the file
+by `write_operating_point` (the weights untouched) and read by `read_operating_point`; chosen
+by `benchmarks/segmenter_operating_point.py`. A setting given explicitly always wins
+(`operating_setting`); a checkpoint without one runs as before any was recorded: threshold 0.5,
+no region filter (`LABEL_DEFAULTS`), the goal evidence's own defaults.
 """
 
 from __future__ import annotations
 
+import io
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -22,8 +33,25 @@ import torch.nn.functional as F
 from xgx.perception.interface import Segmenter as Segmenter  # re-exported
 from xgx.perception.labels import OTHER, to_category, to_class
 from xgx.perception.model import ModelConfig, RedNetLite
-from xgx.utils.checkpoint import read_checkpoint
+from xgx.utils.checkpoint import CheckpointError, read_checkpoint
 from xgx.utils.device import resolve_device
+from xgx.utils.runs import write_atomic
+
+LABEL_DEFAULTS: dict[str, Any] = {"threshold": 0.5, "min_component_pixels": 0}
+"""the label settings of a checkpoint without an operating point (those before one existed)"""
+
+OPERATING_POINT_SETTINGS = (
+    "threshold",
+    "min_component_pixels",
+    "goal_evidence",
+    "confirm_frames",
+    "confirm_probability",
+)
+"""the settings an operating point fixes: the labels' (`LearnedSegmenter`) and the goal
+evidence's (`xgx.exploit.evidence.EvidenceConfig`, fields of the same names)"""
+
+OPERATING_POINT_PROVENANCE = ("chosen_on", "criterion", "command", "success", "spl")
+"""what every recorded operating point says about where it comes from"""
 
 
 class GroundTruthSegmenter:
@@ -84,7 +112,8 @@ class LearnedSegmenter:
     and so are regions smaller than `min_component_pixels` (0: keep all).
 
     Frames of another resolution are resized to the training resolution (bilinear for RGB,
-    nearest for depth) and the mask is resized back (nearest).
+    nearest for depth) and the mask is resized back (nearest). `operating_point`: the one its
+    checkpoint records (None: none, or not loaded from a checkpoint).
     """
 
     def __init__(
@@ -94,28 +123,40 @@ class LearnedSegmenter:
         threshold: float = 0.5,
         source: str = "",
         min_component_pixels: int = 0,
+        operating_point: dict[str, Any] | None = None,
     ) -> None:
         self.model = model.eval()
         self.input_hw = input_hw
         self.threshold = float(threshold)
         self.source = source
         self.min_component_pixels = int(min_component_pixels)
+        self.operating_point = operating_point
 
     @classmethod
     def from_checkpoint(
         cls,
         path: str | Path,
-        threshold: float = 0.5,
-        min_component_pixels: int = 0,
+        threshold: float | None = None,
+        min_component_pixels: int | None = None,
         device: str = "cpu",
     ) -> LearnedSegmenter:
-        """The segmenter of checkpoint `path`, its network on `device` (auto, cpu or cuda)."""
+        """The segmenter of checkpoint `path`, its network on `device` (auto, cpu or cuda);
+        `threshold` and `min_component_pixels` None: the checkpoint's operating point, else
+        `LABEL_DEFAULTS`."""
         ckpt = load_checkpoint(path)
+        point = recorded_operating_point(ckpt, path)
         model = RedNetLite(model_config(ckpt["config"]))
         model.load_state_dict(ckpt["model"])
         model.to(resolve_device(device))
         hw = (int(ckpt["config"]["frames"]["height"]), int(ckpt["config"]["frames"]["width"]))
-        return cls(model, hw, threshold, str(path), min_component_pixels)
+        t, _ = operating_setting(point, "threshold", threshold, LABEL_DEFAULTS["threshold"])
+        m, _ = operating_setting(
+            point,
+            "min_component_pixels",
+            min_component_pixels,
+            LABEL_DEFAULTS["min_component_pixels"],
+        )
+        return cls(model, hw, t, str(path), m, point)
 
     @torch.no_grad()
     def probabilities(self, rgb: np.ndarray, depth: np.ndarray) -> torch.Tensor:
@@ -172,10 +213,93 @@ def export_model(checkpoint: str | Path, out: str | Path) -> Path:
     `LearnedSegmenter.from_checkpoint` needs, for committing next to the results."""
     ckpt = load_checkpoint(checkpoint)
     keep = ("version", "checkpoint_version", "generator_version", "config", "model", "step")
-    slim = {k: ckpt[k] for k in keep if k in ckpt}
+    # an operating point belongs to these weights: kept from a file that has one (an export of
+    # a training checkpoint has none until one is chosen for it, `write_operating_point`)
+    slim = {k: ckpt[k] for k in (*keep, "operating_point") if k in ckpt}
     slim["train_seconds"] = ckpt.get("train_seconds", float("nan"))
     slim["exported_from"] = str(checkpoint)
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     torch.save(slim, out)
     return out
+
+
+def check_operating_point(
+    point: Mapping[str, Any], where: str = "operating point"
+) -> dict[str, Any]:
+    """`point` as a plain dict; ValueError naming `where` and the problem unless it holds every
+    setting (`OPERATING_POINT_SETTINGS`, each of its type and range) and its provenance
+    (`OPERATING_POINT_PROVENANCE`)."""
+    missing = [
+        k for k in (*OPERATING_POINT_SETTINGS, *OPERATING_POINT_PROVENANCE) if k not in point
+    ]
+    if missing:
+        raise ValueError(f"{where} lacks {missing}")
+
+    def number(key: str, kind: type) -> float:
+        value = point[key]
+        ok = isinstance(value, int | float) if kind is float else isinstance(value, int)
+        if not ok or isinstance(value, bool):
+            raise ValueError(f"{where}: {key} must be a {kind.__name__}, got {value!r}")
+        return float(value)
+
+    problems = []
+    if not 0.0 <= number("threshold", float) <= 1.0:
+        problems.append("threshold must lie in [0, 1]")
+    if number("min_component_pixels", int) < 0:
+        problems.append("min_component_pixels must be >= 0")
+    if number("confirm_frames", int) < 1:
+        problems.append("confirm_frames must be >= 1")
+    if not 0.0 < number("confirm_probability", float) < 1.0:
+        problems.append("confirm_probability must lie in (0, 1)")
+    if not isinstance(point["goal_evidence"], bool):
+        problems.append("goal_evidence must be true or false")
+    if problems:
+        got = {k: point[k] for k in OPERATING_POINT_SETTINGS}
+        raise ValueError(f"{where}: {'; '.join(problems)}; got {got}")
+    return dict(point)
+
+
+def recorded_operating_point(ckpt: Mapping[str, Any], path: str | Path) -> dict[str, Any] | None:
+    """The operating point of loaded checkpoint `ckpt` (from file `path`), None without one;
+    `CheckpointError` (one line) if it is malformed."""
+    point = ckpt.get("operating_point")
+    if point is None:
+        return None
+    if not isinstance(point, Mapping):
+        raise CheckpointError(f"checkpoint {path}: operating_point is a {type(point).__name__}")
+    try:
+        return check_operating_point(point, f"checkpoint {path}: operating point")
+    except ValueError as exc:
+        raise CheckpointError(str(exc)) from None
+
+
+def read_operating_point(path: str | Path) -> dict[str, Any] | None:
+    """The operating point recorded in segmenter checkpoint `path` (`write_operating_point`);
+    None for a checkpoint without one."""
+    return recorded_operating_point(load_checkpoint(path), path)
+
+
+def write_operating_point(path: str | Path, point: Mapping[str, Any]) -> Path:
+    """Record `point` (`check_operating_point`) as the `operating_point` of segmenter checkpoint
+    `path`, replacing any recorded before; every other entry, the weights included, is written
+    back as it was loaded. Atomic: a temporary file in the same folder, then a rename."""
+    path = Path(path)
+    state = load_checkpoint(path)
+    state["operating_point"] = check_operating_point(point)
+    buf = io.BytesIO()
+    torch.save(state, buf)
+    return write_atomic(path, buf.getvalue())
+
+
+def operating_setting(
+    point: Mapping[str, Any] | None, key: str, given: Any, default: Any
+) -> tuple[Any, str]:
+    """One setting of the operating point and where it comes from: `given` unless None
+    ('option': an explicit value always wins), else the recorded `point`'s ('checkpoint'),
+    else `default` ('default')."""
+    if given is not None:
+        return given, "option"
+    if point is not None and key in point:
+        return point[key], "checkpoint"
+    return default, "default"

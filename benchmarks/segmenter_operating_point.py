@@ -1,0 +1,434 @@
+"""Choose the learned segmenter's operating point on whole episodes in training houses (issue 18).
+
+The operating point is what an agent runs the segmenter with: the labels' `threshold` and
+`min_component_pixels` (`xgx.perception.segmenter.LearnedSegmenter`) and the goal evidence's
+`goal_evidence`, `confirm_frames` and `confirm_probability` (`xgx.exploit.evidence`). The
+thresholds measured so far (`benchmarks/segmenter.sh thresholds`) came from last-mile starts,
+which face the goal from 1.2-2.5 m: they never show what costs most in whole episodes, a false
+goal far from the real one that fires the switch. Here every point of `grid()` runs the shipped
+agent (`xgx eval --agent policy`, the exploit module on, `POLICY`) with the segmenter on whole
+episodes of training houses, and the best point by `CRITERION` (exact ties: `TIES`) is chosen;
+`--write` records it in the segmenter checkpoint (`write_operating_point`: the weights are
+untouched), where `--agent policy` takes it by default (an explicit option still wins).
+
+Episodes (`DATASET`, made on first use by `dataset_command()`): 2 in each of the 50 training
+houses 900000-900049. Every training house used so far has a seed below 520: the
+demonstrations (data/objectnav/train_demos_g6_520x5.json.gz, houses 0-519), the RL runs (the
+train split's default file, houses 0-99), the stop-distance calibration (0-99), the segmenters'
+frames (0-99 and 0-499). Each of them grows from seed 0, so a range at the top of the train
+split's seeds (0-999999; validation starts at 1000000) stays clear of them as they grow. The
+sweep refuses a dataset with a house outside the train split, or one in the segmenter's recorded
+frames or in any file of `OTHER_TRAINING_DATA` that exists (`held_out_problems`).
+
+Grid (18 points, `grid()`, today's defaults first): with the goal evidence, `confirm_frames`
+1, 2, 3, 4 x `confirm_probability` 0.8, 0.9, 0.97 (threshold 0.5, no region filter); without it,
+`threshold` 0.5, 0.7, 0.9 x `min_component_pixels` 0, 32 (the evidence's settings at their
+defaults). The labels' two settings matter only without the evidence: with it the agent reads
+the goal probability, not the labels (`CompositeAgent.confirmed_goal_mask`), so crossing all
+four would run the same agent four times over.
+
+Each point is one `xgx eval` (a subprocess, `--jobs` workers, every setting given explicitly,
+so a checkpoint's recorded point never enters) in its own folder under `--runs`, resumed with
+`--resume`: an interrupted sweep continues where it stopped, a finished point costs a start.
+Writes `OUT` (every point's success, SPL and stops at a wrong object with 95% intervals, from
+the evaluations' summaries) and prints it as JSON.
+
+    .venv/bin/python benchmarks/segmenter_operating_point.py [--segmenter PT] [--policy PT] \
+        [--dataset FILE] [--jobs 2] [--write]
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import os
+import shlex
+import subprocess
+import sys
+import time
+from collections.abc import Callable, Iterable, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+FIRST_HOUSE = 900_000
+HOUSES, EPISODES_PER_HOUSE = 50, 2
+DATASET = "data/objectnav/train_oppoint_g6_50x2.json.gz"
+SEGMENTER = "results/objectnav/segmenter_rednet_lite_128.pt"
+POLICY = "results/objectnav/xgx_cpu.pt"
+OUT = "results/objectnav/segmenter_operating_point.json"
+RUNS = "runs/segmenter_operating_point"
+OTHER_TRAINING_DATA = (
+    "data/objectnav/train_demos_g6_520x5.json.gz",  # the demonstrations (xgx il)
+    "data/objectnav/train_g6_100x10.json.gz",  # the train split's default file (xgx train)
+    "data/objectnav/train_lastmile_g6_500.json.gz",  # the stop-distance calibration
+)
+"""episode files of training houses that trained or tuned something: held out of the sweep"""
+
+CRITERION = "success, then SPL"
+TIES = "fewer stops at a wrong object, then the earlier point of the grid (today's defaults first)"
+
+CONFIRM_FRAMES = (1, 2, 3, 4)
+CONFIRM_PROBABILITIES = (0.8, 0.9, 0.97)
+THRESHOLDS = (0.5, 0.7, 0.9)
+MIN_COMPONENT_PIXELS = (0, 32)
+
+XGX = str(Path(sys.executable).with_name("xgx"))
+
+Runner = Callable[[list[str]], dict[str, Any]]
+"""`xgx eval` arguments -> the evaluation's summary (`xgx_eval`; a fake one in the tests)"""
+
+
+@dataclass(frozen=True)
+class Point:
+    """One operating point: the settings of `xgx.perception.segmenter.OPERATING_POINT_SETTINGS`."""
+
+    threshold: float
+    min_component_pixels: int
+    goal_evidence: bool
+    confirm_frames: int
+    confirm_probability: float
+
+    @property
+    def name(self) -> str:
+        """Its folder under `--runs`."""
+        if self.goal_evidence:
+            return f"evidence_f{self.confirm_frames}_p{self.confirm_probability:g}"
+        return f"labels_t{self.threshold:g}_min{self.min_component_pixels}"
+
+    def settings(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+    def agent_options(self) -> list[str]:
+        """Every setting as an explicit `--agent-option` (so none comes from the checkpoint)."""
+        return [
+            f"{k}={str(v).lower() if isinstance(v, bool) else v}"
+            for k, v in self.settings().items()
+        ]
+
+
+def today() -> Point:
+    """The settings of a checkpoint without an operating point (`LABEL_DEFAULTS` and the goal
+    evidence's defaults)."""
+    from xgx.exploit.evidence import EvidenceConfig
+    from xgx.perception.segmenter import LABEL_DEFAULTS
+
+    evidence = EvidenceConfig()
+    return Point(
+        float(LABEL_DEFAULTS["threshold"]),
+        int(LABEL_DEFAULTS["min_component_pixels"]),
+        evidence.goal_evidence,
+        evidence.confirm_frames,
+        evidence.confirm_probability,
+    )
+
+
+def grid() -> list[Point]:
+    """The swept points (module docstring), today's defaults first."""
+    base = today()
+    evidence = [
+        dataclasses.replace(base, goal_evidence=True, confirm_frames=f, confirm_probability=p)
+        for f in CONFIRM_FRAMES
+        for p in CONFIRM_PROBABILITIES
+    ]
+    labels = [
+        dataclasses.replace(base, goal_evidence=False, threshold=t, min_component_pixels=m)
+        for t in THRESHOLDS
+        for m in MIN_COMPONENT_PIXELS
+    ]
+    return [base, *(p for p in [*evidence, *labels] if p != base)]
+
+
+@dataclass(frozen=True)
+class Setup:
+    """What every point is evaluated with."""
+
+    segmenter: str = SEGMENTER
+    policy: str = POLICY
+    dataset: str = DATASET
+    episodes: int | None = None
+    camera: str = "128"
+    seed: int = 0
+    jobs: int = 1
+    runs: str = RUNS
+
+
+def eval_argv(point: Point, setup: Setup) -> list[str]:
+    """The `xgx eval` arguments of `point` (without `--json`, which the runner adds)."""
+    argv = [
+        "--agent",
+        "policy",
+        "--agent-option",
+        f"checkpoint={setup.policy}",
+        "exploit=true",
+        f"segmenter={setup.segmenter}",
+        *point.agent_options(),
+        "--dataset",
+        setup.dataset,
+        "--camera",
+        setup.camera,
+        "--seed",
+        str(setup.seed),
+        "--jobs",
+        str(setup.jobs),
+        "--no-progress",
+        "--resume",
+        "--out-dir",
+        f"{setup.runs}/{point.name}",
+    ]
+    if setup.episodes is not None:
+        argv += ["--episodes", str(setup.episodes)]
+    return argv
+
+
+def xgx_eval(argv: list[str]) -> dict[str, Any]:
+    """`xgx eval ARGV --json` in a subprocess (stderr passed through); its summary."""
+    env = {**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
+    done = subprocess.run(
+        [XGX, "eval", *argv, "--json"], stdout=subprocess.PIPE, text=True, check=True, env=env
+    )
+    return dict(json.loads(done.stdout.strip().splitlines()[-1]))
+
+
+def row_of(point: Point, summary: Mapping[str, Any]) -> dict[str, Any]:
+    """One point's row of `OUT`, from its evaluation's summary."""
+    from xgx.task import metrics
+
+    n = int(summary["episodes"])
+    wrong = int((summary.get("failures") or {}).get("stopped_at_wrong_object", 0))
+    rate, lo, hi = metrics.wilson_ci95(wrong, n)
+    return {
+        "name": point.name,
+        **point.settings(),
+        "episodes": n,
+        "success": float(summary["success"]),
+        "success_ci95": list(summary["success_ci95"]),
+        "spl": float(summary["spl"]),
+        "spl_ci95": list(summary["spl_ci95"]),
+        "stopped_at_wrong_object": wrong,
+        "stopped_at_wrong_object_rate": rate,
+        "stopped_at_wrong_object_rate_ci95": [lo, hi],
+        "failures": dict(summary.get("failures") or {}),
+        "out_dir": summary.get("out_dir"),
+        "command": summary.get("command"),
+    }
+
+
+def evaluate_point(point: Point, setup: Setup, runner: Runner = xgx_eval) -> dict[str, Any]:
+    """Evaluate one point with `runner`; its row (`row_of`)."""
+    return row_of(point, runner(eval_argv(point, setup)))
+
+
+def choose(rows: list[dict[str, Any]]) -> dict[str, Any]:
+    """The best row by `CRITERION`, exact ties broken as `TIES` says (rows in grid order)."""
+    if not rows:
+        raise ValueError("no point to choose from")
+    ranked = max(
+        enumerate(rows),
+        key=lambda ir: (ir[1]["success"], ir[1]["spl"], -ir[1]["stopped_at_wrong_object"], -ir[0]),
+    )
+    return ranked[1]
+
+
+def operating_point(
+    chosen: Mapping[str, Any], chosen_on: Mapping[str, Any], command: str, results: str = OUT
+) -> dict[str, Any]:
+    """What `--write` records in the segmenter checkpoint (`write_operating_point`)."""
+    return {
+        **{f.name: chosen[f.name] for f in dataclasses.fields(Point)},
+        "chosen_on": dict(chosen_on),
+        "criterion": CRITERION,
+        "ties": TIES,
+        "command": command,
+        "results": results,
+        **{
+            k: chosen[k]
+            for k in ("success", "success_ci95", "spl", "spl_ci95", "stopped_at_wrong_object")
+        },
+    }
+
+
+def sweep(
+    points: Iterable[Point],
+    setup: Setup,
+    chosen_on: Mapping[str, Any],
+    command: str,
+    runner: Runner = xgx_eval,
+    results: str = OUT,
+) -> dict[str, Any]:
+    """Evaluate every point, choose one: the content of `OUT`. `chosen_on`: the episodes'
+    facts (`dataset_facts`); each evaluation must have run all of them."""
+    rows = []
+    for point in points:
+        t0 = time.perf_counter()
+        row = evaluate_point(point, setup, runner)
+        if row["episodes"] != chosen_on["episodes"]:
+            raise RuntimeError(
+                f"{point.name}: {row['episodes']} episodes evaluated, {chosen_on['episodes']} asked"
+            )
+        rows.append(row)
+        print(
+            f"{point.name}: success {row['success']:.3f}, SPL {row['spl']:.3f}, "
+            f"{row['stopped_at_wrong_object']} wrong-object stops ({time.perf_counter() - t0:.0f} s)",
+            file=sys.stderr,
+        )
+    chosen = choose(rows)
+    return {
+        "command": command,
+        "criterion": CRITERION,
+        "ties": TIES,
+        "chosen_on": dict(chosen_on),
+        "grid": {
+            "with_goal_evidence": {
+                "confirm_frames": list(CONFIRM_FRAMES),
+                "confirm_probability": list(CONFIRM_PROBABILITIES),
+            },
+            "without_goal_evidence": {
+                "threshold": list(THRESHOLDS),
+                "min_component_pixels": list(MIN_COMPONENT_PIXELS),
+            },
+            "default": today().name,
+        },
+        "points": rows,
+        "chosen": chosen["name"],
+        "operating_point": operating_point(chosen, chosen_on, command, results),
+    }
+
+
+def dataset_command(path: str = DATASET) -> list[str]:
+    """The `xgx dataset make` of the default episodes (`FIRST_HOUSE`, module docstring)."""
+    return [
+        XGX,
+        "dataset",
+        "make",
+        "--split",
+        "train",
+        "--houses",
+        str(HOUSES),
+        "--episodes-per-house",
+        str(EPISODES_PER_HOUSE),
+        "--first-house",
+        str(FIRST_HOUSE),
+        "--out",
+        path,
+    ]
+
+
+def house_range(frames: Mapping[str, Any]) -> range:
+    """The house seeds of a segmenter's recorded `FrameConfig` (its `frames`, `val_frames`)."""
+    from xgx.envs.objectnav.dataset import SPLIT_SEEDS
+
+    first = frames.get("first_house")
+    first = SPLIT_SEEDS[str(frames["split"])] if first is None else int(first)
+    return range(first, first + int(frames["houses"]))
+
+
+def held_out_problems(
+    houses: set[int], segmenter_config: Mapping[str, Any], others: Mapping[str, set[int]]
+) -> list[str]:
+    """Why the episodes in `houses` may not choose the operating point: a house outside the
+    train split, or one the segmenter's frames (its config) or another training file
+    (`others`: name -> its houses) used. Empty: none."""
+    from xgx.envs.objectnav.dataset import SPLIT_SEEDS
+
+    problems = []
+    outside = sorted(h for h in houses if not 0 <= h < SPLIT_SEEDS["val"])
+    if outside:
+        problems.append(
+            f"houses {outside[:3]} are not training houses (0-{SPLIT_SEEDS['val'] - 1})"
+        )
+    for key in ("frames", "val_frames"):
+        if isinstance(segmenter_config.get(key), Mapping):
+            r = house_range(segmenter_config[key])
+            if houses & set(r):
+                problems.append(f"the segmenter's {key} came from houses {r.start}-{r.stop - 1}")
+    for name, used in others.items():
+        shared = sorted(houses & used)
+        if shared:
+            problems.append(f"{name} uses houses {shared[:3]}{' ...' if len(shared) > 3 else ''}")
+    return problems
+
+
+def houses_of(path: str) -> set[int]:
+    from xgx.envs.objectnav import dataset as ds
+
+    return {int(e.scene_seed) for e in ds.load(path)}
+
+
+def dataset_facts(setup: Setup) -> dict[str, Any]:
+    """The episodes the point is chosen on, for the record (`chosen_on`)."""
+    from xgx.envs.objectnav import dataset as ds
+    from xgx.utils.hashing import file_sha256
+
+    episodes = ds.load(setup.dataset)
+    n = len(episodes) if setup.episodes is None else min(setup.episodes, len(episodes))
+    seeds = sorted({int(e.scene_seed) for e in episodes[:n]})
+    return {
+        "dataset": setup.dataset,
+        "dataset_sha256": file_sha256(setup.dataset),
+        "episodes": n,
+        "houses": [seeds[0], seeds[-1]],
+        "policy": setup.policy,
+        "policy_sha256": file_sha256(setup.policy),
+        "segmenter_sha256": file_sha256(setup.segmenter),
+        "agent": "--agent policy exploit=true",
+        "camera": setup.camera,
+        "seed": setup.seed,
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--segmenter", default=SEGMENTER, help="segmenter checkpoint")
+    parser.add_argument("--policy", default=POLICY, help="the explorer's checkpoint")
+    parser.add_argument(
+        "--dataset",
+        default=DATASET,
+        help="whole episodes of training houses (default made on first use)",
+    )
+    parser.add_argument("--episodes", type=int, default=None, help="the first N (default all)")
+    parser.add_argument("--camera", default="128")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--jobs", type=int, default=1, help="xgx eval --jobs of each point")
+    parser.add_argument("--runs", default=RUNS, help="each point's xgx eval folder goes here")
+    parser.add_argument("--out", default=OUT)
+    parser.add_argument(
+        "--write", action="store_true", help="record the chosen point in --segmenter"
+    )
+    args = parser.parse_args(argv)
+    setup = Setup(
+        args.segmenter, args.policy, args.dataset, args.episodes, args.camera, args.seed,
+        args.jobs, args.runs,
+    )  # fmt: skip
+    if not Path(setup.dataset).exists():
+        if setup.dataset != DATASET:
+            raise SystemExit(f"{setup.dataset} does not exist")
+        subprocess.run(dataset_command(), check=True)
+    from xgx.perception.segmenter import load_checkpoint, write_operating_point
+
+    others = {p: houses_of(p) for p in OTHER_TRAINING_DATA if Path(p).exists()}
+    config = load_checkpoint(setup.segmenter)["config"]
+    problems = held_out_problems(houses_of(setup.dataset), config, others)
+    if problems:
+        raise SystemExit(
+            f"{setup.dataset} cannot choose the operating point: {'; '.join(problems)}"
+        )
+    command = shlex.join(
+        ["python", "benchmarks/segmenter_operating_point.py", *(argv or sys.argv[1:])]
+    )
+    chosen_on = dataset_facts(setup)
+    report = sweep(grid(), setup, chosen_on, command, results=args.out)
+    report["operating_point"]["date"] = time.strftime("%Y-%m-%dT%H:%M:%S")
+    report["written"] = bool(args.write)
+    from xgx.utils.runs import write_json
+
+    write_json(args.out, report)
+    if args.write:
+        write_operating_point(setup.segmenter, report["operating_point"])
+    sys.stdout.write(json.dumps(report) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

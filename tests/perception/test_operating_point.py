@@ -1,0 +1,332 @@
+"""The segmenter's operating point: recorded in its checkpoint, taken by `--agent policy` by
+default (an explicit option wins), chosen by benchmarks/segmenter_operating_point.py."""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+import torch
+
+from benchmark_scripts import ROOT, load
+from test_results_provenance import shell_paths
+from xgx.agents.registry import make_agent
+from xgx.exploit.evidence import EvidenceConfig
+from xgx.perception.model import ModelConfig, RedNetLite
+from xgx.perception.segmenter import (
+    LABEL_DEFAULTS,
+    OPERATING_POINT_SETTINGS,
+    LearnedSegmenter,
+    check_operating_point,
+    read_operating_point,
+    write_operating_point,
+)
+from xgx.policy.objectnav_net import PolicyConfig, build_objectnav_policy
+from xgx.runtime.navigator import RobotSpec
+from xgx.task.camera import camera_preset
+from xgx.utils.checkpoint import CheckpointError
+from xgx.utils.hashing import file_sha256
+
+sweep = load("segmenter_operating_point")
+
+POINT = {
+    "threshold": 0.8,
+    "min_component_pixels": 16,
+    "goal_evidence": False,
+    "confirm_frames": 3,
+    "confirm_probability": 0.95,
+    "chosen_on": {"dataset": "data/x.json.gz", "dataset_sha256": "ab" * 32, "episodes": 4},
+    "criterion": "success, then SPL",
+    "command": "python benchmarks/segmenter_operating_point.py",
+    "success": 0.75,
+    "spl": 0.5,
+}
+
+
+def tiny_segmenter(path: Path) -> Path:
+    """A 32x32 segmenter checkpoint as `export_model` writes one (random weights, no frames)."""
+    torch.manual_seed(0)
+    model = RedNetLite(ModelConfig(widths=(8, 16, 16), groups=4))
+    frames = {"split": "train", "houses": 3, "first_house": None, "width": 32, "height": 32}
+    config = {"model": {"widths": [8, 16, 16], "groups": 4}, "frames": frames}
+    torch.save({"version": "test", "config": config, "model": model.state_dict(), "step": 1}, path)
+    return path
+
+
+@pytest.fixture
+def seg(tmp_path: Path) -> Path:
+    return tiny_segmenter(tmp_path / "seg.pt")
+
+
+@pytest.fixture(scope="module")
+def robot() -> RobotSpec:
+    return RobotSpec(camera_preset("32x32"))
+
+
+@pytest.fixture(scope="module")
+def policy() -> Any:
+    torch.manual_seed(0)
+    return build_objectnav_policy(PolicyConfig(image_hw=(32, 32)))
+
+
+def test_write_and_read_leave_the_weights_bit_identical(seg: Path) -> None:
+    before = torch.load(seg, map_location="cpu", weights_only=False)
+    assert read_operating_point(seg) is None
+    write_operating_point(seg, POINT)
+    assert read_operating_point(seg) == POINT
+    after = torch.load(seg, map_location="cpu", weights_only=False)
+    assert set(after) == {*before, "operating_point"}
+    assert after["model"].keys() == before["model"].keys()
+    for k, tensor in before["model"].items():
+        assert after["model"][k].dtype == tensor.dtype
+        assert after["model"][k].numpy().tobytes() == tensor.numpy().tobytes(), k
+    assert {k: after[k] for k in before if k != "model"} == {
+        k: v for k, v in before.items() if k != "model"
+    }
+    # a second write replaces the first; nothing is left beside the file
+    write_operating_point(seg, {**POINT, "threshold": 0.6})
+    assert read_operating_point(seg) == {**POINT, "threshold": 0.6}
+    assert sorted(p.name for p in seg.parent.iterdir()) == ["seg.pt"]
+    # a malformed point is refused before anything is written
+    sha = file_sha256(seg)
+    for bad in (
+        {k: v for k, v in POINT.items() if k != "confirm_frames"},
+        {k: v for k, v in POINT.items() if k != "command"},
+        {**POINT, "threshold": 1.5},
+        {**POINT, "confirm_probability": 1.0},
+        {**POINT, "confirm_frames": True},
+        {**POINT, "goal_evidence": "yes"},
+    ):
+        with pytest.raises(ValueError):
+            write_operating_point(seg, bad)
+    assert file_sha256(seg) == sha
+
+
+def test_a_malformed_recorded_point_is_one_line(seg: Path) -> None:
+    state = torch.load(seg, map_location="cpu", weights_only=False)
+    torch.save({**state, "operating_point": {**POINT, "min_component_pixels": -1}}, seg)
+    with pytest.raises(CheckpointError, match="min_component_pixels must be >= 0"):
+        read_operating_point(seg)
+    with pytest.raises(CheckpointError, match="operating point"):
+        LearnedSegmenter.from_checkpoint(seg)
+
+
+def test_without_an_operating_point_the_agent_runs_as_before(
+    seg: Path, robot: RobotSpec, policy: Any
+) -> None:
+    loaded = LearnedSegmenter.from_checkpoint(seg)
+    assert (loaded.threshold, loaded.min_component_pixels) == (0.5, 0)
+    assert LABEL_DEFAULTS == {"threshold": 0.5, "min_component_pixels": 0}
+    assert loaded.operating_point is None
+    agent: Any = make_agent("policy", robot, policy=policy, exploit=True, segmenter=str(seg))
+    assert (agent.segmenter.threshold, agent.segmenter.min_component_pixels) == (0.5, 0)
+    assert agent.evidence.cfg == EvidenceConfig()  # every field, not only the swept ones
+    evidence = EvidenceConfig()
+    assert agent.operating_point == {
+        "threshold": 0.5,
+        "min_component_pixels": 0,
+        "goal_evidence": evidence.goal_evidence,
+        "confirm_frames": evidence.confirm_frames,
+        "confirm_probability": evidence.confirm_probability,
+        "from": dict.fromkeys(OPERATING_POINT_SETTINGS, "default"),
+    }
+    # the ground truth: no operating point to speak of
+    gt: Any = make_agent("policy", robot, policy=policy, exploit=True)
+    assert gt.operating_point is None and gt.evidence.cfg == EvidenceConfig()
+
+
+def test_the_agent_takes_the_recorded_point_and_an_option_wins(
+    seg: Path, robot: RobotSpec, policy: Any
+) -> None:
+    write_operating_point(seg, POINT)
+    agent: Any = make_agent("policy", robot, policy=policy, exploit=True, segmenter=str(seg))
+    assert (agent.segmenter.threshold, agent.segmenter.min_component_pixels) == (0.8, 16)
+    cfg = agent.evidence.cfg
+    assert (cfg.goal_evidence, cfg.confirm_frames, cfg.confirm_probability) == (False, 3, 0.95)
+    assert dataclasses.replace(
+        cfg, goal_evidence=True, confirm_frames=2, confirm_probability=0.9
+    ) == (EvidenceConfig())  # the settings the point does not fix keep their defaults
+    assert agent.operating_point["from"] == dict.fromkeys(OPERATING_POINT_SETTINGS, "checkpoint")
+    # options as `xgx eval --agent-option` gives them: text, typed by the factory
+    given: Any = make_agent(
+        "policy", robot, policy=policy, exploit=True, segmenter=str(seg),
+        threshold="0.6", confirm_frames="1", goal_evidence="true",
+    )  # fmt: skip
+    assert (given.segmenter.threshold, given.segmenter.min_component_pixels) == (0.6, 16)
+    cfg = given.evidence.cfg
+    assert (cfg.goal_evidence, cfg.confirm_frames, cfg.confirm_probability) == (True, 1, 0.95)
+    assert given.operating_point["from"] == {
+        "threshold": "option",
+        "min_component_pixels": "checkpoint",
+        "goal_evidence": "option",
+        "confirm_frames": "option",
+        "confirm_probability": "checkpoint",
+    }
+    # 'none' is the default too: the checkpoint's
+    none: Any = make_agent(
+        "policy", robot, policy=policy, exploit=True, segmenter=str(seg), threshold="none"
+    )
+    assert none.segmenter.threshold == 0.8
+
+
+def make_constant() -> Any:
+    """A `module:factory` segmenter (labels only) for `load_segmenter`."""
+
+    class Constant:
+        def predict(self, rgb: np.ndarray, depth: np.ndarray) -> np.ndarray:
+            return np.zeros(rgb.shape[:2], np.int32)
+
+    return Constant()
+
+
+def test_an_external_segmenter_has_no_checkpoint_so_the_defaults(
+    robot: RobotSpec, policy: Any
+) -> None:
+    spec = "test_operating_point:make_constant"
+    agent: Any = make_agent("policy", robot, policy=policy, exploit=True, segmenter=spec)
+    assert agent.evidence.cfg == EvidenceConfig()
+    point = agent.operating_point
+    assert point["threshold"] is None and point["min_component_pixels"] is None
+    assert point["from"]["threshold"] == "not applicable"
+    assert point["from"]["confirm_frames"] == "default"
+    given: Any = make_agent(
+        "policy", robot, policy=policy, exploit=True, segmenter=spec, confirm_frames=4
+    )
+    assert given.evidence.cfg.confirm_frames == 4
+
+
+# ------------------------------------------------------------------ the sweep
+
+
+def test_the_grid_starts_at_todays_defaults_and_runs_no_agent_twice() -> None:
+    points = sweep.grid()
+    assert tuple(f.name for f in dataclasses.fields(sweep.Point)) == OPERATING_POINT_SETTINGS
+    evidence = EvidenceConfig()
+    assert points[0] == sweep.Point(
+        0.5, 0, True, evidence.confirm_frames, evidence.confirm_probability
+    )
+    assert 12 <= len(points) <= 24 and len(points) == 18
+    assert len({p.name for p in points}) == len(points)
+
+    def behaviour(p: Any) -> tuple[Any, ...]:  # the settings the agent acts on
+        if p.goal_evidence:  # the labels are not read with the evidence
+            return (True, p.confirm_frames, p.confirm_probability)
+        return (False, p.threshold, p.min_component_pixels)
+
+    assert len({behaviour(p) for p in points}) == len(points)
+
+
+def test_each_point_gives_every_setting_explicitly() -> None:
+    setup = sweep.Setup(segmenter="s.pt", policy="p.pt", dataset="d.json.gz", jobs=2)
+    point = sweep.Point(0.7, 32, False, 2, 0.9)
+    argv = sweep.eval_argv(point, setup)
+    options = argv[argv.index("--agent-option") + 1 : argv.index("--dataset")]
+    assert options == [
+        "checkpoint=p.pt", "exploit=true", "segmenter=s.pt", "threshold=0.7",
+        "min_component_pixels=32", "goal_evidence=false", "confirm_frames=2",
+        "confirm_probability=0.9",
+    ]  # fmt: skip
+    assert {"--resume", "--no-progress"} <= set(argv)
+    assert argv[argv.index("--out-dir") + 1] == f"{sweep.RUNS}/labels_t0.7_min32"
+    assert argv[argv.index("--jobs") + 1] == "2" and "--episodes" not in argv
+
+
+def fake_summary(success: float, spl: float, wrong: int, n: int = 100) -> dict[str, Any]:
+    return {
+        "episodes": n,
+        "success": success,
+        "success_ci95": [success - 0.1, success + 0.1],
+        "spl": spl,
+        "spl_ci95": [spl - 0.05, spl + 0.05],
+        "failures": {"stopped_at_wrong_object": wrong, "timeout": 3} if wrong else {"timeout": 3},
+        "out_dir": "runs/x",
+    }
+
+
+def fake_runner(table: dict[str, dict[str, Any]], calls: list[list[str]]) -> Any:
+    def run(argv: list[str]) -> dict[str, Any]:
+        calls.append(argv)
+        return table[Path(argv[argv.index("--out-dir") + 1]).name]
+
+    return run
+
+
+def test_the_sweep_chooses_success_then_spl_and_breaks_ties(seg: Path) -> None:
+    points = sweep.grid()[:5]
+    names = [p.name for p in points]
+    chosen_on = {"dataset": "d.json.gz", "dataset_sha256": "0" * 64, "episodes": 100}
+
+    def run(values: list[tuple[float, float, int]]) -> dict[str, Any]:
+        table = {n: fake_summary(*v) for n, v in zip(names, values, strict=True)}
+        calls: list[list[str]] = []
+        out = sweep.sweep(points, sweep.Setup(), chosen_on, "cmd", fake_runner(table, calls))
+        assert len(calls) == len(points)
+        return out
+
+    # success first, SPL only between equal success
+    report = run([(0.80, 0.60, 0), (0.85, 0.40, 5), (0.85, 0.45, 9), (0.70, 0.70, 0), (0.1, 0, 1)])
+    assert report["chosen"] == names[2]
+    # exact ties: fewer stops at a wrong object, then the earlier point
+    assert (
+        run([(0.8, 0.5, 4), (0.8, 0.5, 2), (0.8, 0.5, 2), (0.5, 0.4, 0), (0, 0, 0)])["chosen"]
+        == names[1]
+    )
+    report = run([(0.8, 0.5, 2), (0.8, 0.5, 2), (0.7, 0.5, 0), (0, 0, 0), (0, 0, 0)])
+    assert report["chosen"] == names[0] == sweep.today().name  # a tie keeps today's defaults
+    # the JSON: every point with its intervals, the criterion, the point to record
+    rows = {r["name"]: r for r in report["points"]}
+    assert list(rows) == names
+    row = rows[names[0]]
+    assert (row["success"], row["success_ci95"], row["spl"], row["spl_ci95"]) == (
+        0.8, [0.8 - 0.1, 0.8 + 0.1], 0.5, [0.5 - 0.05, 0.5 + 0.05],
+    )  # fmt: skip
+    assert row["stopped_at_wrong_object"] == 2 and row["stopped_at_wrong_object_rate"] == 0.02
+    lo, hi = row["stopped_at_wrong_object_rate_ci95"]
+    assert 0 < lo < 0.02 < hi < 0.1
+    assert rows[names[2]]["stopped_at_wrong_object"] == 0  # none in the failures
+    assert report["criterion"] == "success, then SPL" and report["chosen_on"] == chosen_on
+    point = check_operating_point(report["operating_point"])
+    assert {k: point[k] for k in OPERATING_POINT_SETTINGS} == sweep.today().settings()
+    assert (point["success"], point["spl"], point["command"]) == (0.8, 0.5, "cmd")
+    assert point["results"] == sweep.OUT and point["chosen_on"] == chosen_on
+    # what --write records is what the agent then takes
+    write_operating_point(seg, report["operating_point"])
+    assert read_operating_point(seg) == report["operating_point"]
+    assert sweep.json.loads(sweep.json.dumps(report)) == report  # plain JSON
+    # an evaluation that ran fewer episodes than asked stops the sweep
+    short = {n: fake_summary(0.5, 0.5, 0, n=99) for n in names}
+    with pytest.raises(RuntimeError, match="99 episodes evaluated, 100 asked"):
+        sweep.sweep(points, sweep.Setup(), chosen_on, "cmd", fake_runner(short, []))
+
+
+def test_the_episodes_are_held_out() -> None:
+    houses = set(range(sweep.FIRST_HOUSE, sweep.FIRST_HOUSE + sweep.HOUSES))
+    recipe = {
+        "frames": {"split": "train", "houses": 500, "first_house": None},
+        "val_frames": {"split": "val", "houses": 100, "first_house": None},
+    }
+    demos = {"demos": set(range(520))}
+    assert sweep.held_out_problems(houses, recipe, demos) == []
+    assert sweep.held_out_problems({3, 7}, recipe, demos) == [
+        "the segmenter's frames came from houses 0-499",
+        "demos uses houses [3, 7]",
+    ]
+    assert "not training houses" in sweep.held_out_problems({1_000_001}, recipe, {})[0]
+    # the default file: 50 houses x 2 from FIRST_HOUSE, named after them
+    cmd = sweep.dataset_command()
+    assert cmd[cmd.index("--first-house") + 1] == str(sweep.FIRST_HOUSE)
+    assert cmd[cmd.index("--split") + 1] == "train" and cmd[-1] == sweep.DATASET
+    assert sweep.DATASET.endswith(f"_{sweep.HOUSES}x{sweep.EPISODES_PER_HOUSE}.json.gz")
+
+
+def test_the_results_file_is_the_one_segmenter_sh_names() -> None:
+    script = (ROOT / "benchmarks" / "segmenter.sh").read_text()
+    assert sweep.OUT == "results/objectnav/segmenter_operating_point.json"
+    assert sweep.OUT in shell_paths(script)  # what tests/test_results_provenance.py reads
+    stage = script[script.index("operating_point() {") :].split("}")[0]
+    assert "segmenter_operating_point.py" in stage and f"--out {sweep.OUT}" in stage
+    assert '--segmenter "$SEG"' in stage and "--write" in stage
+    assert "operating-point) operating_point ;;" in script
