@@ -139,6 +139,9 @@ class CompositeAgent:
         """who may call STOP, for the record (`xgx.policy.stop`; set by `--agent policy`)"""
         self.handover: str | None = None
         """the hand-over preset, for the record (`xgx.exploit.handover`; set by the agents)"""
+        self.operating_point: dict[str, Any] | None = None
+        """the learned segmenter's effective operating point and where each setting came from,
+        for the record (`xgx.perception.segmenter`; set by `--agent policy`; None: none)"""
         self.stats: Counter[str] = Counter()
         self.log = StepLog()
         self._episode_reasons: Counter[str] = Counter()

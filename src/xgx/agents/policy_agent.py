@@ -311,7 +311,7 @@ def policy_agent(
     agent.stop_owner = owner
     agent.handover = handover
     # what the goal is seen with, for the record (CompositeAgent does not declare it yet)
-    agent.operating_point = point  # type: ignore[attr-defined]
+    agent.operating_point = point
     return agent
 
 

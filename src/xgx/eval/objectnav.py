@@ -334,6 +334,8 @@ def evaluate_into(
     facts["stop_owner"] = getattr(agent, "stop_owner", None)
     # when the exploit module takes over (`xgx.exploit.handover`; None: an agent without one)
     facts["handover"] = getattr(agent, "handover", None)
+    # the learned segmenter's operating point as run (`xgx.perception.segmenter`; None: none)
+    facts["operating_point"] = getattr(agent, "operating_point", None)
     jsonl_path = run.path / "episodes.jsonl"
     done: list[dict[str, Any]] = []
     if run.resume is not None and (run.path / "config.yaml").exists():

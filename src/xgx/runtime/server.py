@@ -74,9 +74,10 @@ class ServeConfig:
     trained with, `xgx.exploit.handover`: 2.5 m for the paper's)"""
     exploit_rules: ExploitRules = "default"
     """the exploit module's rules (xgx.exploit.module.exploit_config)"""
-    threshold: float = 0.5
-    """the learned segmenter's confidence threshold"""
-    min_component_pixels: int = 0
+    threshold: float | None = None
+    """the learned segmenter's confidence threshold (none: its checkpoint's operating point,
+    else 0.5)"""
+    min_component_pixels: int | None = None
     """drop smaller regions of the learned segmenter's mask"""
     threads: int = 1
     """torch CPU threads"""
