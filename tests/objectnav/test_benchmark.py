@@ -316,11 +316,18 @@ def test_main_rows_take_the_default_rules_and_earlier_rows_the_papers() -> None:
         if m.result.startswith(so):  # shared with benchmarks/stop_owner.sh eval-scale NAME
             assert m.out_dir == "runs/eval/stop_owner_val400_" + Path(result).stem[5:]
     assert by_key["scale_a"].exploit_rules is None
-    assert by_key["scale_c_seg"].agent_args[-4:] == (
+    # the main rows run the segmenter as the agent does by default (goal evidence, the
+    # checkpoint's operating point); the earlier rows as they were measured, before goal
+    # evidence existed: each frame's strictest masks
+    assert by_key["scale_c_seg"].agent_args[-2:] == (
         "exploit_rules=default",
+        f"segmenter={stages.SEGMENTER}",
+    )
+    assert by_key["xgx_seg"].agent_args[-4:] == (
         f"segmenter={stages.SEGMENTER}",
         "threshold=0.9",
         "min_component_pixels=32",
+        "goal_evidence=false",
     )
 
 

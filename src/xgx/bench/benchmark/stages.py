@@ -202,16 +202,22 @@ def _policy(
     segmenter: str | None = None,
     rules: str = PAPER_RULES,
     options: tuple[str, ...] = (),
+    goal_evidence: bool = False,
 ) -> tuple[str, ...]:
     """`--agent policy` with the checkpoint, the exploit module on or off, `options` and, with
-    the module, its `rules` (and a learned `segmenter`)."""
+    the module, its `rules` (and a learned `segmenter`: with `goal_evidence`, as the agent runs
+    it by default, goal evidence over frames at the checkpoint's operating point; without, each
+    frame's strictest masks, as the earlier rows were measured before goal evidence existed)."""
     opts = [f"checkpoint={ckpt}", f"exploit={'true' if exploit else 'false'}", *options]
     if exploit:
         opts.append(f"exploit_rules={rules}")
     if segmenter is not None:
+        opts.append(f"segmenter={segmenter}")
+    if segmenter is not None and not goal_evidence:
         # the strictest masks measured (docs/perception.md): in whole episodes a false positive
-        # anywhere fires the switch, so precision matters more than on last-mile starts
-        opts += [f"segmenter={segmenter}", "threshold=0.9", "min_component_pixels=32"]
+        # anywhere fires the switch, so precision matters more than on last-mile starts; with
+        # goal evidence on these would not act (the agent reads the goal probability instead)
+        opts += ["threshold=0.9", "min_component_pixels=32", "goal_evidence=false"]
     return ("--agent", "policy", "--agent-option", *opts)
 
 
@@ -463,7 +469,13 @@ def main_methods() -> list[Method]:
             Method(
                 key,
                 label,
-                _policy(scale_checkpoint(name), exploit, SEGMENTER if seg else None, DEFAULT_RULES),
+                _policy(
+                    scale_checkpoint(name),
+                    exploit,
+                    SEGMENTER if seg else None,
+                    DEFAULT_RULES,
+                    goal_evidence=True,
+                ),
                 result,
                 out_dir,
                 f"{start} + {scaled_frames(name)}",
