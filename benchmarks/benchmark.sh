@@ -43,13 +43,16 @@ set -euo pipefail
 export MUJOCO_GL=egl
 .venv/bin/xgx benchmark objectnav "$@"
 # the two learned-segmenter rows at the segmenter's default masks (confidence 0.5, no region
-# filter), which the benchmark measured before it took the strictest ones (README.md there)
+# filter), which the benchmark measured before it took the strictest ones (README.md there), and
+# before goal evidence existed: the settings of then, spelled out (a segmenter checkpoint with an
+# operating point would otherwise give its own)
 T05=results/objectnav/benchmark/threshold0.5
 mkdir -p "$T05"
 seg05() {  # row checkpoint
   [ -s "$T05/eval_$1.json" ] && return 0
   .venv/bin/xgx eval --agent policy --agent-option checkpoint="$2" exploit=true exploit_rules=paper \
-    segmenter=results/objectnav/segmenter_rednet_lite_128.pt --dataset data/objectnav/val_g6_100x4.json.gz \
+    segmenter=results/objectnav/segmenter_rednet_lite_128.pt threshold=0.5 min_component_pixels=0 goal_evidence=false \
+    --dataset data/objectnav/val_g6_100x4.json.gz \
     --episodes 400 --camera 128 --no-progress --overwrite --out-dir "runs/eval/bench_$1_threshold0.5" --json --trace \
     > "$T05/eval_$1.json.tmp"
   mv "$T05/eval_$1.json.tmp" "$T05/eval_$1.json"
