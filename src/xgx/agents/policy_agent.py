@@ -310,7 +310,7 @@ def policy_agent(
     )
     agent.stop_owner = owner
     agent.handover = handover
-    # what the goal is seen with, for the record (CompositeAgent does not declare it yet)
+    # what the goal is seen with, for the record (the eval summary reads it)
     agent.operating_point = point
     return agent
 
