@@ -60,7 +60,8 @@ def test_unknown_option_is_refused_by_name_with_the_known_ones() -> None:
         agent_options("exploit_lastmile", ["stop_measur=box"])
     with pytest.raises(
         OptionError,
-        match=r"'exploi'.*checkpoint, convert_stop, delta_m, deterministic, device, exploit",
+        match=r"'exploi'.*checkpoint, confirm_frames, confirm_probability, convert_stop, delta_m, "
+        r"deterministic, device, exploit",
     ):
         agent_options("policy", ["exploi=true"])
     with pytest.raises(OptionError, match="unknown option 'p_stopp'"):
