@@ -22,11 +22,14 @@
 #   benchmarks/stop_owner.sh scale-all MINUTES   # a piece of each scaled run, in order
 #   benchmarks/stop_owner.sh queue MINUTES   # within MINUTES: the scaled runs in order, each
 #                                        # continued until finished, then evaluated on val
-#   benchmarks/stop_owner.sh eval-scale NAME [test]  # a finished scaled run on the 400 val
-#                                        # episodes (or the 400 test ones: the final table only);
-#                                        # a PPO run also without the exploit module, row (a)
-#   benchmarks/stop_owner.sh eval-scale-all [test]   # every finished scaled run
+#   benchmarks/stop_owner.sh eval-scale NAME [val|test [RULES]]  # a finished scaled run on the
+#                                        # 400 val episodes (or the 400 test ones: the final table
+#                                        # only); a PPO run also without the exploit module, row
+#                                        # (a); RULES (clear_line) the exploit module's rule set
+#   benchmarks/stop_owner.sh eval-scale-all [val|test [RULES]]  # every finished scaled run
 #   benchmarks/stop_owner.sh test-refs   # the RL start and frontier (both hand-overs) on test
+#   benchmarks/stop_owner.sh clear-line [val|test]  # Table 2's rows with an exploit module and
+#                                        # its references again, exploit_rules=clear_line
 #   benchmarks/stop_owner.sh handover    # each agent under the other's hand-over (the round-2
 #                                        # XGX screen with frontier's, frontier with XGX's)
 #   benchmarks/stop_owner.sh analysis    # what the explorer learned (item 4): frontier and the
@@ -227,26 +230,46 @@ scale_all() {  # minutes: a piece of each run
   done
 }
 
-eval_scale() {  # name split: rows (b), (c), (c') with the exploit module; for PPO also (a)
+eval_scale() {  # name split [rules]: rows (b), (c), (c') with the exploit module; for PPO also
+  # (a); rules other than the module's default (clear_line) name the evaluations NAME_RULES
+  local rules=${3:-default}
+  if [ "$rules" != default ]; then
+    ev_on "$2" "scale_$1_$rules" "$OUT/scale/$1/latest.pt" exploit=true exploit_rules="$rules"
+    return 0  # (a) has no exploit module: its rules are none
+  fi
   ev_on "$2" "scale_$1" "$OUT/scale/$1/latest.pt" exploit=true
   if [ "${1%%_*}" = ppo ]; then
     ev_on "$2" "scale_${1}_noexploit" "$OUT/scale/$1/latest.pt" exploit=false
   fi
 }
 
-eval_scale_all() {  # split: every finished scaled run
+eval_scale_all() {  # split [rules]: every finished scaled run
   for name in xgx_exploit_behaviour_s0 ppo_explorer_s0 xgx_explorer_executed_s0 xgx_exploit_behaviour_s1 ppo_explorer_s1; do
     if grep -q '"finished": true' "$OUT/scale/$name/train.json" 2>/dev/null; then
-      eval_scale "$name" "$1"
+      eval_scale "$name" "$1" "${2:-default}"
     fi
   done
 }
 
-test_refs() {  # the RL start and frontier (both hand-overs) on the test episodes
-  ev_on test il_explorer_as_exploit_handover_frontier "$OUT/il_explorer.pt" exploit=true \
-    stop_owner=exploit convert_stop=true handover=frontier
-  ev_frontier test frontier
-  ev_frontier test frontier_handover_xgx --agent-option handover=xgx
+refs() {  # split [rules]: the RL start and frontier (both hand-overs), Table 2's references
+  local rules=${2:-default} suffix="" opt=() frontier_opt=()
+  if [ "$rules" != default ]; then
+    suffix="_$rules" opt=(exploit_rules="$rules") frontier_opt=(--agent-option exploit_rules="$rules")
+  fi
+  ev_on "$1" "il_explorer_as_exploit_handover_frontier$suffix" "$OUT/il_explorer.pt" exploit=true \
+    stop_owner=exploit convert_stop=true handover=frontier "${opt[@]}"
+  ev_frontier "$1" "frontier$suffix" "${frontier_opt[@]}"
+  ev_frontier "$1" "frontier_handover_xgx$suffix" --agent-option handover=xgx "${opt[@]}"
+}
+
+test_refs() {  # the references on the test episodes
+  refs test
+}
+
+clear_line() {  # split: Table 2 again with the exploit module's clear-line STOP rule
+  # (exploit_rules=clear_line, benchmarks/clear_line.sh): the references, then every finished run
+  refs "$1" clear_line
+  eval_scale_all "$1" clear_line
 }
 
 handover() {
@@ -291,11 +314,12 @@ case "${1:-}" in
   scale) scale "$2" "$3" ;;
   scale-all) scale_all "$2" ;;
   queue) queue "$2" ;;
-  eval-scale) eval_scale "$2" "${3:-val}" ;;
-  eval-scale-all) eval_scale_all "${2:-val}" ;;
+  eval-scale) eval_scale "$2" "${3:-val}" "${4:-default}" ;;
+  eval-scale-all) eval_scale_all "${2:-val}" "${3:-default}" ;;
   test-refs) test_refs ;;
+  clear-line) clear_line "${2:-val}" ;;
   analysis) analysis ;;
   handover) handover ;;
   report) .venv/bin/python benchmarks/stop_owner_report.py "$OUT" ;;  # -> $OUT/table.md, $OUT/table.json, $OUT/curves.png
-  *) sed -n 2,35p "$0"; exit 2 ;;
+  *) sed -n 2,38p "$0"; exit 2 ;;
 esac

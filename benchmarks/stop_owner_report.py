@@ -5,6 +5,8 @@ Reads il_*.json (xgx il summaries), eval_*.json (xgx eval summaries on the 400 v
 curve_screen_*.csv and curve_screen2_*.csv (xgx train curves of the two screening rounds) and
 scale/NAME/ (the scaled runs: train.json, curve.csv, sessions.jsonl); writes table.md, table.json
 and curves.png there. Rows whose files do not exist yet are left out and listed as missing.
+Table 2 comes twice: with the exploit module's default rules, and with the clear-line STOP rule
+(eval_NAME_clear_line.json, `benchmarks/stop_owner.sh clear-line`).
 """
 
 from __future__ import annotations
@@ -103,16 +105,35 @@ def running_mean(values: list[float], window: int) -> list[float]:
     return out
 
 
-def run_cost(out: Path, run: str) -> str:
-    """`frames (pieces, hours)` of a scaled run, from its train.json and sessions.jsonl."""
-    train = read_json(out / "scale" / run / "train.json") or {}
-    sessions = out / "scale" / run / "sessions.jsonl"
+def pieces_text(sessions: Path) -> str:
+    """`N piece(s), H h` of a run trained in pieces (its sessions.jsonl)."""
     pieces = (
         [json.loads(x) for x in sessions.read_text().splitlines() if x] if sessions.exists() else []
     )
     hours = sum(p["piece_seconds"] for p in pieces) / 3600
+    return f"{len(pieces)} piece(s), {hours:.1f} h"
+
+
+def run_cost(out: Path, run: str) -> str:
+    """`frames (pieces, hours)` of a scaled run, from its train.json and sessions.jsonl."""
+    train = read_json(out / "scale" / run / "train.json") or {}
     done = "" if train.get("finished") else ", unfinished"
-    return f"{train.get('frames', '?')} ({len(pieces)} piece(s), {hours:.1f} h{done})"
+    cost = pieces_text(out / "scale" / run / "sessions.jsonl")
+    return f"{train.get('frames', '?')} ({cost}{done})"
+
+
+RULES_TITLE = {
+    "default": "the exploit module's default rules",
+    "clear_line": "the clear-line STOP rule (exploit_rules=clear_line, benchmarks/clear_line.sh)",
+}
+
+
+def eval_name(name: str, rules: str) -> str:
+    """The evaluation of `name` under the exploit module's `rules` (benchmarks/stop_owner.sh
+    eval-scale NAME SPLIT RULES): row (a) has no exploit module, so no rules."""
+    if rules == "default" or name.endswith("_noexploit"):
+        return name
+    return f"{name}_{rules}"
 
 
 def above(a: dict, b: dict, key: str) -> bool:
@@ -120,15 +141,17 @@ def above(a: dict, b: dict, key: str) -> bool:
     return a[f"{key}_ci95"][0] > b[f"{key}_ci95"][1]
 
 
-def table2(out: Path) -> tuple[list[str], dict, list[str]]:
-    """The Table-2 comparison on val and test, and the issue's checks on it."""
-    evals = {split: {} for split in ("val", "test")}
-    lines = ["## Table 2: the scaled runs (1.536M frames each, the same IL start)", "",
-             "| row | seed | frames (pieces, CPU hours) | val success | val SPL | test success | test SPL |",
+def table2(out: Path, rules: str = "default") -> tuple[list[str], dict, list[str]]:
+    """The Table-2 comparison on val and test under the exploit module's `rules`, and the
+    issue's checks on it."""
+    evals: dict[str, dict] = {split: {} for split in ("val", "test")}
+    lines = [f"## Table 2: the scaled runs (1.536M frames each, the same IL start), {RULES_TITLE[rules]}", "",
+             "| row | seed | frames (pieces, wall hours on 2 cores) | val success | val SPL | test success | test SPL |",
              "|---|---|---|---|---|---|---|"]  # fmt: skip
     data: dict = {}
     for row, label, seeds in TABLE2:
-        for seed, name, run in seeds:
+        for seed, run_eval, run in seeds:
+            name = eval_name(run_eval, rules)
             val = read_json(out / f"eval_{name}.json")
             test = read_json(out / "test" / f"eval_{name}.json")
             evals["val"][(row, seed)], evals["test"][(row, seed)] = val, test
@@ -139,12 +162,13 @@ def table2(out: Path) -> tuple[list[str], dict, list[str]]:
                 for split, s in (("val", val), ("test", test))
                 if s
             }
-    for name, label in TABLE2_REFS:
+    for ref, label in TABLE2_REFS:
+        name = eval_name(ref, rules)
         val, test = (
             read_json(out / f"eval_{name}.json"),
             read_json(out / "test" / f"eval_{name}.json"),
         )
-        evals["val"][name], evals["test"][name] = val, test
+        evals["val"][ref], evals["test"][ref] = val, test
         cells = [fmt(s, k) if s else "-" for s in (val, test) for k in ("success", "spl")]
         lines.append(f"| {label} | - | - | " + " | ".join(cells) + " |")
     checks: list[str] = []
@@ -194,9 +218,7 @@ def main(folder: str) -> None:
             frames = f"{train.get('frames', '?')}"
             sessions = out / Path(train_file).parent / "sessions.jsonl"
             if sessions.exists():  # a scaled run, in pieces
-                pieces = [json.loads(x) for x in sessions.read_text().splitlines() if x]
-                hours = sum(p["piece_seconds"] for p in pieces) / 3600
-                frames += f" ({len(pieces)} pieces, {hours:.1f} h)"
+                frames += f" ({pieces_text(sessions)})"
         table[key] = {k: summary.get(k) for k in (*KEYS, *(f"{k}_ci95" for k in KEYS))}
         table[key]["stop_owner"] = summary.get("stop_owner")
         cells = " | ".join(fmt(summary, k) for k in KEYS)
@@ -214,9 +236,11 @@ def main(folder: str) -> None:
         )
     if missing:
         lines += ["", "Not run yet: " + ", ".join(missing)]
-    t2_lines, t2, checks = table2(out)
-    lines += ["", *t2_lines]
-    table["table2"] = {"rows": t2, "checks": checks}
+    for rules in RULES_TITLE:
+        t2_lines, t2, checks = table2(out, rules)
+        lines += ["", *t2_lines]
+        key = "table2" if rules == "default" else f"table2_{rules}"
+        table[key] = {"rows": t2, "checks": checks}
     (out / "table.md").write_text("\n".join(lines) + "\n")
     (out / "table.json").write_text(json.dumps(table, indent=1) + "\n")
     candidates = {f"r1 {k}": out / f"curve_screen_{k}.csv" for k in SCREEN}

@@ -67,3 +67,32 @@ def test_table2_checks(tmp_path: Path) -> None:
     assert row_c1.endswith("| - | - |") and "unfinished" in row_c1
     assert data["c s0"]["test"]["spl"] == 0.55 and "test" not in data["c s1"]
     assert not any(x.startswith("| (a)") and "0." in x.split("|")[4] for x in lines)
+
+
+def test_table2_under_the_clear_line_rule_reads_its_own_evaluations(tmp_path: Path) -> None:
+    """The second Table 2 reads eval_NAME_clear_line.json for every row with an exploit module
+    and its references; row (a) has none, so both tables show its one evaluation."""
+    write(
+        tmp_path / "eval_il_explorer_as_exploit_handover_frontier.json",
+        summary(0.86, (0.83, 0.89), 0.44),
+    )
+    write(
+        tmp_path / "eval_il_explorer_as_exploit_handover_frontier_clear_line.json",
+        summary(0.89, (0.86, 0.92), 0.45),
+    )
+    write(tmp_path / "eval_scale_xgx_exploit_behaviour_s0.json", summary(0.90, (0.87, 0.93), 0.46))
+    write(
+        tmp_path / "eval_scale_xgx_exploit_behaviour_s0_clear_line.json",
+        summary(0.94, (0.91, 0.96), 0.48),
+    )
+    write(tmp_path / "eval_scale_ppo_explorer_s0_noexploit.json", summary(0.50, (0.45, 0.55), 0.30))
+    lines, data, checks = sor.table2(tmp_path, "clear_line")
+    assert "clear-line" in lines[0]
+    assert data["c s0"]["val"]["success"] == 0.94
+    assert data["a s0"]["val"]["success"] == 0.50  # the same evaluation in both tables
+    assert checks[0] == (
+        "(c) seed 0 above its IL start on val in success and SPL: True (0.940/0.480 vs 0.890/0.450)"
+    )
+    default_lines, default_data, _ = sor.table2(tmp_path)
+    assert default_data["c s0"]["val"]["success"] == 0.90
+    assert "default rules" in default_lines[0]
