@@ -30,6 +30,8 @@
 #   benchmarks/stop_owner.sh test-refs   # the RL start and frontier (both hand-overs) on test
 #   benchmarks/stop_owner.sh clear-line [val|test]  # Table 2's rows with an exploit module and
 #                                        # its references again, exploit_rules=clear_line
+#   benchmarks/stop_owner.sh argmax NAME [val|test]  # the same for one run, with the explorer's
+#                                        # most probable action instead of a sample
 #   benchmarks/stop_owner.sh handover    # each agent under the other's hand-over (the round-2
 #                                        # XGX screen with frontier's, frontier with XGX's)
 #   benchmarks/stop_owner.sh analysis    # what the explorer learned (item 4): frontier and the
@@ -234,7 +236,7 @@ eval_scale() {  # name split [rules]: rows (b), (c), (c') with the exploit modul
   # (a); rules other than the module's default (clear_line) name the evaluations NAME_RULES
   local rules=${3:-default}
   if [ "$rules" != default ]; then
-    ev_on "$2" "scale_$1_$rules" "$OUT/scale/$1/latest.pt" exploit=true exploit_rules="$rules"
+    ev_on "$2" "scale_${1}_$rules" "$OUT/scale/$1/latest.pt" exploit=true exploit_rules="$rules"
     return 0  # (a) has no exploit module: its rules are none
   fi
   ev_on "$2" "scale_$1" "$OUT/scale/$1/latest.pt" exploit=true
@@ -264,6 +266,13 @@ refs() {  # split [rules]: the RL start and frontier (both hand-overs), Table 2'
 
 test_refs() {  # the references on the test episodes
   refs test
+}
+
+argmax() {  # name [split]: a finished run with the clear-line rule, its explorer's most
+  # probable action at every step instead of a sample (deterministic=true); measured for (c)
+  # seed 0: results/objectnav/stop_owner/eval_scale_xgx_exploit_behaviour_s0_clear_line_argmax.json
+  ev_on "${2:-val}" "scale_${1}_clear_line_argmax" "$OUT/scale/$1/latest.pt" exploit=true \
+    exploit_rules=clear_line deterministic=true
 }
 
 clear_line() {  # split: Table 2 again with the exploit module's clear-line STOP rule
@@ -318,8 +327,9 @@ case "${1:-}" in
   eval-scale-all) eval_scale_all "${2:-val}" "${3:-default}" ;;
   test-refs) test_refs ;;
   clear-line) clear_line "${2:-val}" ;;
+  argmax) argmax "$2" "${3:-val}" ;;
   analysis) analysis ;;
   handover) handover ;;
   report) .venv/bin/python benchmarks/stop_owner_report.py "$OUT" ;;  # -> $OUT/table.md, $OUT/table.json, $OUT/curves.png
-  *) sed -n 2,38p "$0"; exit 2 ;;
+  *) sed -n 2,40p "$0"; exit 2 ;;
 esac

@@ -97,3 +97,7 @@ archived:
     produced_by: written by hand
     commit: 43e4373
     why: the analysis of the STOP-ownership imitation and RL screening results beside it
+  - path: results/objectnav/clear_line/README.md
+    produced_by: written by hand
+    commit: 285b0b5
+    why: the analysis of the clear-line STOP rule's measurements beside it and in stop_owner/ (benchmarks/clear_line.sh, stop_owner.sh clear-line)
