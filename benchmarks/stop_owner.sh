@@ -30,8 +30,6 @@
 #   benchmarks/stop_owner.sh test-refs   # the RL start and frontier (both hand-overs) on test
 #   benchmarks/stop_owner.sh clear-line [val|test]  # Table 2's rows with an exploit module and
 #                                        # its references again, exploit_rules=clear_line
-#   benchmarks/stop_owner.sh argmax NAME [val|test]  # the same for one run, with the explorer's
-#                                        # most probable action instead of a sample
 #   benchmarks/stop_owner.sh handover    # each agent under the other's hand-over (the round-2
 #                                        # XGX screen with frontier's, frontier with XGX's)
 #   benchmarks/stop_owner.sh analysis    # what the explorer learned (item 4): frontier and the
@@ -268,13 +266,6 @@ test_refs() {  # the references on the test episodes
   refs test
 }
 
-argmax() {  # name [split]: a finished run with the clear-line rule, its explorer's most
-  # probable action at every step instead of a sample (deterministic=true); measured for (c)
-  # seed 0: results/objectnav/stop_owner/eval_scale_xgx_exploit_behaviour_s0_clear_line_argmax.json
-  ev_on "${2:-val}" "scale_${1}_clear_line_argmax" "$OUT/scale/$1/latest.pt" exploit=true \
-    exploit_rules=clear_line deterministic=true
-}
-
 clear_line() {  # split: Table 2 again with the exploit module's clear-line STOP rule
   # (exploit_rules=clear_line, benchmarks/clear_line.sh): the references, then every finished run
   refs "$1" clear_line
@@ -327,9 +318,8 @@ case "${1:-}" in
   eval-scale-all) eval_scale_all "${2:-val}" "${3:-default}" ;;
   test-refs) test_refs ;;
   clear-line) clear_line "${2:-val}" ;;
-  argmax) argmax "$2" "${3:-val}" ;;
   analysis) analysis ;;
   handover) handover ;;
   report) .venv/bin/python benchmarks/stop_owner_report.py "$OUT" ;;  # -> $OUT/table.md, $OUT/table.json, $OUT/curves.png
-  *) sed -n 2,40p "$0"; exit 2 ;;
+  *) sed -n 2,38p "$0"; exit 2 ;;
 esac
