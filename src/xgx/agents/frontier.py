@@ -209,10 +209,11 @@ def frontier_expert(
     handover: HandoverPreset = "frontier",
 ) -> CompositeAgent:
     """`--agent frontier`: frontier exploration until the goal is seen within `delta_m`, then
-    the exploit module (ground-truth semantics; `exploit_rules` 'default' or 'paper', see
-    `xgx.exploit.module.exploit_config`). `handover` (`xgx.exploit.handover`): 'frontier' (goal
-    range <= 5 m, as the demonstrations of results/objectnav/il were recorded) or 'xgx' (the
-    paper's z-depth <= 2.5 m and the module's default map); `delta_m` replaces its distance."""
+    the exploit module (ground-truth semantics; `exploit_rules` 'default', 'paper' or
+    'clear_line', see `xgx.exploit.module.exploit_config`). `handover` (`xgx.exploit.handover`):
+    'frontier' (goal range <= 5 m, as the demonstrations of results/objectnav/il were recorded)
+    or 'xgx' (the paper's z-depth <= 2.5 m and the module's default map); `delta_m` replaces its
+    distance."""
     camera = camera_of(env)
     tilt = tilt_of(env)
     switch, exploit = handover_configs(handover, exploit_rules, delta_m)

@@ -243,11 +243,11 @@ def policy_agent(
     (always those for a `module:factory` segmenter, which has no checkpoint); a value given
     always wins, and the agent's `operating_point` says what it runs with and where each
     setting came from (`effective_operating_point`; None without a segmenter), `exploit_rules`
-    ('default' or 'paper': `xgx.exploit.module.exploit_config`), `device` (where the policy
-    runs: cpu, cuda or auto; `xgx eval --device` sets it; a policy passed in stays where it is),
-    `handover` (`xgx.exploit.handover`: 'xgx', the paper's switch on the goal's z-depth, or
-    'frontier', the frontier expert's on its range, 5 m, with the expert's larger map; default:
-    the one the checkpoint was trained with, `checkpoint_handover`)."""
+    ('default', 'paper' or 'clear_line': `xgx.exploit.module.exploit_config`), `device` (where
+    the policy runs: cpu, cuda or auto; `xgx eval --device` sets it; a policy passed in stays
+    where it is), `handover` (`xgx.exploit.handover`: 'xgx', the paper's switch on the goal's
+    z-depth, or 'frontier', the frontier expert's on its range, 5 m, with the expert's larger
+    map; default: the one the checkpoint was trained with, `checkpoint_handover`)."""
     if explorer_stop is False:
         if stop_owner not in (None, "exploit"):
             raise ValueError(f"explorer_stop=false contradicts stop_owner={stop_owner}")

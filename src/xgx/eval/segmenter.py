@@ -102,7 +102,7 @@ class SegmenterEvalConfig:
     lastmile_seed: int = 0
     """episode sampling seed"""
     exploit_rules: str = "default"
-    """the last-mile agent's exploit rules: 'default' or 'paper'
+    """the last-mile agent's exploit rules: 'default', 'paper' or 'clear_line'
     (`xgx.exploit.module.exploit_config`)"""
     examples: int = 6
     """validation frames in the PNG"""

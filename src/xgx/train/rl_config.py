@@ -160,7 +160,8 @@ class ExploitOptions:
     """switch distance of the exploit module (none: the hand-over preset's, 2.5 m for xgx, 5 m
     for frontier; the config records the number)"""
     exploit_rules: ExploitRules = "default"
-    """the exploit module's rules: 'default' or 'paper' (`xgx.exploit.module.exploit_config`)"""
+    """the exploit module's rules: 'default', 'paper' or 'clear_line'
+    (`xgx.exploit.module.exploit_config`)"""
 
 
 @dataclass
