@@ -6,7 +6,10 @@
 # rows with an exploit module and their references, results/objectnav/stop_owner/).
 #   benchmarks/clear_line.sh lastmile  # the 500 last-mile val starts of benchmarks/exploit_lastmile.sh
 #                                      # (640x480), default and clear-line rules (~2 min each)
-# Results: results/objectnav/clear_line/lastmile_{default,clear_line}.json (each names its command).
+#   benchmarks/clear_line.sh speed     # the module's time per exploit step under both rule sets,
+#                                      # back to back under the same load (xgx bench exploit, 30 starts)
+# Results: results/objectnav/clear_line/lastmile_{default,clear_line}.json and
+# results/objectnav/clear_line/bench_exploit_{default,clear_line}.json (each names its command).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 export MUJOCO_GL=egl
@@ -25,7 +28,14 @@ lastmile() {
   done
 }
 
+speed() {
+  for rules in default clear_line; do
+    $XGX bench exploit --episodes 30 --json --exploit-rules $rules >"$OUT/bench_exploit_$rules.json"
+  done
+}
+
 case "${1:-}" in
   lastmile) lastmile ;;
-  *) sed -n 2,9p "$0"; exit 2 ;;
+  speed) speed ;;
+  *) sed -n 2,12p "$0"; exit 2 ;;
 esac
