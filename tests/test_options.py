@@ -107,7 +107,10 @@ def test_every_registered_agent_declares_typed_options() -> None:
     assert lastmile["stop_measure"] == Literal["box", "point"]
     assert lastmile["distance"] == Literal["z", "range"]
     assert lastmile["exploit_rules"] == Literal["default", "paper", "clear_line"]
-    assert option_types(factory("frontier"))["exploit_rules"] == Literal["default", "paper", "clear_line"]
+    assert (
+        option_types(factory("frontier"))["exploit_rules"]
+        == Literal["default", "paper", "clear_line"]
+    )
 
 
 def test_lastmile_options_from_text_equal_options_from_code() -> None:
