@@ -214,13 +214,15 @@ finished() {  # name: the scaled run's committed summary says it is done
 }
 
 queue() {  # minutes: the scaled runs in order within a time budget (a session), each one
-  # continued until it is finished, then evaluated on the 400 val episodes; rerun to go on
+  # continued until it is finished, then evaluated on the 400 val episodes (unless its
+  # evaluation is committed: eval-scale redoes it); rerun to go on
   local end=$(($(date +%s) + $1 * 60)) left name
   for name in xgx_exploit_behaviour_s0 ppo_explorer_s0 xgx_explorer_executed_s0 xgx_exploit_behaviour_s1 ppo_explorer_s1; do
     left=$(((end - $(date +%s)) / 60))
     if [ "$left" -lt 10 ]; then break; fi
     if ! finished "$name"; then scale "$name" "$left"; fi
-    if finished "$name"; then eval_scale "$name" val; fi
+    # the val evaluation once: a fresh machine skips what is already committed
+    if finished "$name" && [ ! -f "$OUT/eval_scale_$name.json" ]; then eval_scale "$name" val; fi
   done
 }
 
