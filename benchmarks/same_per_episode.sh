@@ -2,7 +2,7 @@
 # Issue 15: one committed evaluation per layer, re-run at this checkout and compared episode by
 # episode with its committed records (benchmarks/compare_episodes.py):
 #   oracle     xgx eval --agent shortest_path, 200 val episodes  vs results/objectnav/eval_shortest_path_val200_episodes.jsonl.gz
-#   last mile  xgx eval --agent exploit_lastmile, 500 starts     vs results/objectnav/exploit_lastmile_episodes.jsonl.gz
+#   last mile  xgx eval --agent exploit_lastmile (range rules), 500 starts vs results/objectnav/exploit_lastmile_episodes.jsonl.gz
 #   XGX row    the shipped agent, paper rules, 400 val episodes  vs results/objectnav/finetune/episodes_c_xgx.jsonl.gz
 # (the XGX row's traces are not compared: newer code records one more per-step key). Since
 # 44d92c4 a sampling agent draws each episode from its own stream, so the XGX row's samples (not
@@ -20,7 +20,8 @@ VAL=data/objectnav/val_g6_100x4.json.gz
 [ -f "$VAL" ] || $XGX dataset make --split val --houses 100 --episodes-per-house 4 --out "$VAL"
 $XGX eval --agent shortest_path --split val --episodes 200 --json --no-progress \
   --overwrite --out-dir runs/eval/same_oracle > /dev/null
-$XGX eval --agent exploit_lastmile --dataset "$LASTMILE" --episodes 500 --camera paper --json --no-progress \
+$XGX eval --agent exploit_lastmile --agent-option exploit_rules=range --dataset "$LASTMILE" \
+  --episodes 500 --camera paper --json --no-progress \
   --overwrite --out-dir runs/eval/same_lastmile > /dev/null
 $XGX eval --agent policy --agent-option checkpoint=$R/xgx_cpu.pt exploit=true exploit_rules=paper \
   --dataset "$VAL" --episodes 400 --camera 128 --no-progress --json --jobs "${XGX_JOBS:-1}" \

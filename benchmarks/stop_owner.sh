@@ -2,6 +2,9 @@
 # STOP ownership through imitation and RL (issue 21), from the repo root on 2 CPU cores. Every
 # stage resumes (demonstration chunks, IL and RL checkpoints, evaluation folders): rerun the
 # same stage to continue where it stopped. Results: results/objectnav/stop_owner/.
+# Every stage runs the exploit module with the rules the study trained with, 'range' (the module's
+# defaults until the clear-line study; results made before it record them as 'default'), unless
+# it says clear_line (the defaults since: `clear-line`, RULES).
 #   benchmarks/stop_owner.sh demos       # frontier demonstrations with teacher flags (~30 min)
 #   benchmarks/stop_owner.sh il          # behaviour cloning: explorer, exploit keep / drop
 #   benchmarks/stop_owner.sh eval-il     # the IL agents on the 400 val episodes
@@ -25,7 +28,8 @@
 #   benchmarks/stop_owner.sh eval-scale NAME [val|test [RULES]]  # a finished scaled run on the
 #                                        # 400 val episodes (or the 400 test ones: the final table
 #                                        # only); a PPO run also without the exploit module, row
-#                                        # (a); RULES (clear_line) the exploit module's rule set
+#                                        # (a); RULES the exploit module's rule set (range, or
+#                                        # clear_line: evaluations named NAME_clear_line)
 #   benchmarks/stop_owner.sh eval-scale-all [val|test [RULES]]  # every finished scaled run
 #   benchmarks/stop_owner.sh test-refs   # the RL start and frontier (both hand-overs) on test
 #   benchmarks/stop_owner.sh clear-line [val|test]  # Table 2's rows with an exploit module and
@@ -49,9 +53,10 @@ mkdir -p "$OUT"
 
 demos() {
   # 2,600 training episodes of 520 training houses; the frontier expert (ground-truth semantics,
-  # the exploit module's current default rules, 128x128) on the first 2,320
+  # the study's exploit rules, 128x128) on the first 2,320
   [ -f "$DATA" ] || $XGX dataset make --split train --houses 520 --episodes-per-house 5 --out "$DATA"
-  $XGX demos --expert frontier --dataset "$DATA" --camera 128 --episodes 2320 \
+  $XGX demos --expert frontier --expert-option exploit_rules=range --dataset "$DATA" \
+    --camera 128 --episodes 2320 \
     --out-dir "$DEMOS" --jobs 2 --no-progress >"$OUT/demos.json"
 }
 
@@ -71,16 +76,18 @@ il() {
   il_one exploit_drop exploit drop 2
 }
 
-ev() {  # name checkpoint options...: the 400 val episodes, with the exploit module
-  ev_on val "$1" "$2" exploit=true "${@:3}"
+ev() {  # name checkpoint options...: the 400 val episodes, with the exploit module (the study's
+  # rules)
+  ev_on val "$1" "$2" exploit=true exploit_rules=range "${@:3}"
 }
 
 ev_on() {  # split name checkpoint options...: the policy agent
   eval400 "$1" "$2" --agent policy --agent-option checkpoint="$3" "${@:4}"
 }
 
-ev_frontier() {  # split name xgx-eval-options...: the frontier agent (its own rules unless told)
-  eval400 "$1" "$2" --agent frontier "${@:3}"
+ev_frontier() {  # split name rules options...: the frontier agent under the exploit
+  # module's rules
+  eval400 "$1" "$2" --agent frontier --agent-option exploit_rules="$3" "${@:4}"
 }
 
 eval400() {  # split name xgx-eval-options...: 400 episodes of val or test (the final table only)
@@ -233,13 +240,13 @@ scale_all() {  # minutes: a piece of each run
 }
 
 eval_scale() {  # name split [rules]: rows (b), (c), (c') with the exploit module; for PPO also
-  # (a); rules other than the module's default (clear_line) name the evaluations NAME_RULES
-  local rules=${3:-default}
-  if [ "$rules" != default ]; then
+  # (a); rules other than the study's (range) name the evaluations NAME_RULES
+  local rules=${3:-range}
+  if [ "$rules" != range ]; then
     ev_on "$2" "scale_${1}_$rules" "$OUT/scale/$1/latest.pt" exploit=true exploit_rules="$rules"
     return 0  # (a) has no exploit module: its rules are none
   fi
-  ev_on "$2" "scale_$1" "$OUT/scale/$1/latest.pt" exploit=true
+  ev_on "$2" "scale_$1" "$OUT/scale/$1/latest.pt" exploit=true exploit_rules=range
   if [ "${1%%_*}" = ppo ]; then
     ev_on "$2" "scale_${1}_noexploit" "$OUT/scale/$1/latest.pt" exploit=false
   fi
@@ -248,20 +255,20 @@ eval_scale() {  # name split [rules]: rows (b), (c), (c') with the exploit modul
 eval_scale_all() {  # split [rules]: every finished scaled run
   for name in xgx_exploit_behaviour_s0 ppo_explorer_s0 xgx_explorer_executed_s0 xgx_exploit_behaviour_s1 ppo_explorer_s1; do
     if grep -q '"finished": true' "$OUT/scale/$name/train.json" 2>/dev/null; then
-      eval_scale "$name" "$1" "${2:-default}"
+      eval_scale "$name" "$1" "${2:-range}"
     fi
   done
 }
 
 refs() {  # split [rules]: the RL start and frontier (both hand-overs), Table 2's references
-  local rules=${2:-default} suffix="" opt=() frontier_opt=()
-  if [ "$rules" != default ]; then
-    suffix="_$rules" opt=(exploit_rules="$rules") frontier_opt=(--agent-option exploit_rules="$rules")
+  local rules=${2:-range} suffix=""
+  if [ "$rules" != range ]; then
+    suffix="_$rules"
   fi
   ev_on "$1" "il_explorer_as_exploit_handover_frontier$suffix" "$OUT/il_explorer.pt" exploit=true \
-    stop_owner=exploit convert_stop=true handover=frontier "${opt[@]}"
-  ev_frontier "$1" "frontier$suffix" "${frontier_opt[@]}"
-  ev_frontier "$1" "frontier_handover_xgx$suffix" --agent-option handover=xgx "${opt[@]}"
+    stop_owner=exploit convert_stop=true handover=frontier exploit_rules="$rules"
+  ev_frontier "$1" "frontier$suffix" "$rules"
+  ev_frontier "$1" "frontier_handover_xgx$suffix" "$rules" handover=xgx
 }
 
 test_refs() {  # the references on the test episodes
@@ -282,12 +289,12 @@ handover() {
   ev il_explorer_as_exploit_handover_frontier runs/il/v2_explorer/latest.pt stop_owner=exploit \
     convert_stop=true handover=frontier
   # frontier with XGX's hand-over (goal z-depth <= 2.5 m, the module's default map)
-  ev_frontier val frontier_handover_xgx --agent-option handover=xgx
+  ev_frontier val frontier_handover_xgx range handover=xgx
 }
 
 analysis() {
-  # the reference: frontier as in the benchmark's row (its own switch and rules, 128x128)
-  ev_frontier val frontier
+  # the reference: frontier (its own switch, the study's rules, 128x128)
+  ev_frontier val frontier range
   # the RL start, converted to stop_owner=exploit, again: the first evaluation predates the facts
   ev il_start_facts runs/il/v2_explorer/latest.pt stop_owner=exploit convert_stop=true
   local dirs=(runs/eval/stop_owner_val400_frontier runs/eval/stop_owner_val400_il_start_facts)
@@ -316,8 +323,8 @@ case "${1:-}" in
   scale) scale "$2" "$3" ;;
   scale-all) scale_all "$2" ;;
   queue) queue "$2" ;;
-  eval-scale) eval_scale "$2" "${3:-val}" "${4:-default}" ;;
-  eval-scale-all) eval_scale_all "${2:-val}" "${3:-default}" ;;
+  eval-scale) eval_scale "$2" "${3:-val}" "${4:-range}" ;;
+  eval-scale-all) eval_scale_all "${2:-val}" "${3:-range}" ;;
   test-refs) test_refs ;;
   clear-line) clear_line "${2:-val}" ;;
   analysis) analysis ;;

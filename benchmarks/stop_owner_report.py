@@ -5,8 +5,10 @@ Reads il_*.json (xgx il summaries), eval_*.json (xgx eval summaries on the 400 v
 curve_screen_*.csv and curve_screen2_*.csv (xgx train curves of the two screening rounds) and
 scale/NAME/ (the scaled runs: train.json, curve.csv, sessions.jsonl); writes table.md, table.json
 and curves.png there. Rows whose files do not exist yet are left out and listed as missing.
-Table 2 comes twice: with the exploit module's default rules, and with the clear-line STOP rule
-(eval_NAME_clear_line.json, `benchmarks/stop_owner.sh clear-line`).
+Table 2 comes twice: with the exploit module's rules the runs trained with ('range', the defaults
+until the clear-line study; their files say 'default' when made before it), and with the
+clear-line STOP rule, the defaults since (eval_NAME_clear_line.json, `benchmarks/stop_owner.sh
+clear-line`).
 """
 
 from __future__ import annotations
@@ -123,15 +125,16 @@ def run_cost(out: Path, run: str) -> str:
 
 
 RULES_TITLE = {
-    "default": "the exploit module's default rules",
-    "clear_line": "the clear-line STOP rule (exploit_rules=clear_line, benchmarks/clear_line.sh)",
+    "range": "the exploit module's rules the runs trained with ('range', the defaults then)",
+    "clear_line": "the clear-line STOP rule, the exploit module's defaults since "
+    "(exploit_rules=clear_line, benchmarks/clear_line.sh)",
 }
 
 
 def eval_name(name: str, rules: str) -> str:
     """The evaluation of `name` under the exploit module's `rules` (benchmarks/stop_owner.sh
     eval-scale NAME SPLIT RULES): row (a) has no exploit module, so no rules."""
-    if rules == "default" or name.endswith("_noexploit"):
+    if rules == "range" or name.endswith("_noexploit"):
         return name
     return f"{name}_{rules}"
 
@@ -141,7 +144,7 @@ def above(a: dict, b: dict, key: str) -> bool:
     return a[f"{key}_ci95"][0] > b[f"{key}_ci95"][1]
 
 
-def table2(out: Path, rules: str = "default") -> tuple[list[str], dict, list[str]]:
+def table2(out: Path, rules: str = "range") -> tuple[list[str], dict, list[str]]:
     """The Table-2 comparison on val and test under the exploit module's `rules`, and the
     issue's checks on it."""
     evals: dict[str, dict] = {split: {} for split in ("val", "test")}
@@ -239,7 +242,7 @@ def main(folder: str) -> None:
     for rules in RULES_TITLE:
         t2_lines, t2, checks = table2(out, rules)
         lines += ["", *t2_lines]
-        key = "table2" if rules == "default" else f"table2_{rules}"
+        key = "table2" if rules == "range" else f"table2_{rules}"
         table[key] = {"rows": t2, "checks": checks}
     (out / "table.md").write_text("\n".join(lines) + "\n")
     (out / "table.json").write_text(json.dumps(table, indent=1) + "\n")

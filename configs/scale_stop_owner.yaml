@@ -26,7 +26,9 @@ exploit:
   # cloned from: with it the start is at frontier's level on val (stop_owner/README.md), and the
   # checkpoints record it, so (b) and (c) are evaluated with it too
   handover: frontier
-  exploit_rules: default
+  # the teacher's rules these runs trained with: the defaults then, 'range' since the clear-line
+  # study (their checkpoints record them as 'default', which reads as 'range')
+  exploit_rules: range
 run:
   ckpt_every: 10
   threads: 1

@@ -39,3 +39,4 @@ ppo:
 exploit:
   handover: xgx
   delta_m: 2.5  # the default then (this PPO run never hands over)
+  exploit_rules: range  # the default then, recorded as 'default' (never used by this PPO run)

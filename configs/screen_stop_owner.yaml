@@ -25,7 +25,9 @@ schedule:
 exploit:
   handover: xgx  # the paper's switch, the only one then
   delta_m: 2.5
-  exploit_rules: default
+  # the teacher's rules these runs trained with: the defaults then, 'range' since the clear-line
+  # study (their checkpoints record them as 'default', which reads as 'range')
+  exploit_rules: range
 run:
   ckpt_every: 10
   threads: 1

@@ -27,7 +27,9 @@ schedule:
 exploit:
   handover: xgx  # the paper's switch (the hofrontier run sets frontier by flag)
   # delta_m: the hand-over preset's (xgx, the default: 2.5 m z-depth; frontier: 5 m range)
-  exploit_rules: default
+  # the teacher's rules these runs trained with: the defaults then, 'range' since the clear-line
+  # study (their checkpoints record them as 'default', which reads as 'range')
+  exploit_rules: range
 run:
   ckpt_every: 10
   threads: 1

@@ -106,10 +106,10 @@ def test_every_registered_agent_declares_typed_options() -> None:
     lastmile = option_types(factory("exploit_lastmile"))
     assert lastmile["stop_measure"] == Literal["box", "point"]
     assert lastmile["distance"] == Literal["z", "range"]
-    assert lastmile["exploit_rules"] == Literal["default", "paper", "clear_line"]
+    assert lastmile["exploit_rules"] == Literal["default", "clear_line", "range", "paper"]
     assert (
         option_types(factory("frontier"))["exploit_rules"]
-        == Literal["default", "paper", "clear_line"]
+        == Literal["default", "clear_line", "range", "paper"]
     )
 
 
@@ -138,9 +138,9 @@ def test_closed_sets_are_checked_when_a_config_is_built() -> None:
         agent_options("exploit_lastmile", ["stop_measure=boxx"])
     with pytest.raises(ValueError, match=r"distance must be one of 'z', 'range'; got 'euclid'"):
         SwitchConfig(distance="euclid")  # type: ignore[arg-type]
-    with pytest.raises(ValueError, match=r"exploit rules must be one of 'default', 'paper'"):
+    with pytest.raises(ValueError, match=r"exploit rules must be one of 'default', 'clear_line'"):
         exploit_config("fastest")
-    with pytest.raises(OptionError, match=r"'exploit_rules' must be one of 'default', 'paper'"):
+    with pytest.raises(OptionError, match=r"'exploit_rules' must be one of 'default', 'clear_l"):
         agent_options("frontier", ["exploit_rules=papr"])
     assert ExploitConfig().stop_measure == "box" and SwitchConfig().distance == "z"
     assert PlannerConfig() == exploit_config().planner

@@ -95,4 +95,4 @@ def test_table2_under_the_clear_line_rule_reads_its_own_evaluations(tmp_path: Pa
     )
     default_lines, default_data, _ = sor.table2(tmp_path)
     assert default_data["c s0"]["val"]["success"] == 0.90
-    assert "default rules" in default_lines[0]
+    assert "rules the runs trained with" in default_lines[0]

@@ -77,7 +77,7 @@ OLD_FLAT = {
         "actor_lr": 0.00025,
         "critic_warmup_updates": 0,
         "actor_ramp_updates": 1,
-        "exploit_rules": "default",
+        "exploit_rules": "range",  # 'default' when it ran (`LEGACY_DEFAULT_RULES`)
         "run_dir": "runs/train/scratch",
     },
 }
@@ -92,7 +92,7 @@ _SCREEN1 = {
     "il_checkpoint": "runs/il/v2_explorer/latest.pt",
     "scene_repeat_episodes": 8,
     "num_envs": 4,
-    "exploit_rules": "default",
+    "exploit_rules": "range",  # 'default' when they ran (`LEGACY_DEFAULT_RULES`)
     "run_dir": "runs/train/xgx",
 }
 _SCREEN2 = {**_SCREEN1, "critic_init": "auto", "num_envs": 8, "anchor_coef": 0.5}
@@ -134,6 +134,9 @@ def test_the_defaults_are_the_measured_recipe() -> None:
         ),
         "convert_stop": (True, False),
         "vector": ("sync", "async"),  # where the envs step (in subprocesses: for more cores)
+        # the teacher is the exploit module the agent runs with: today's default rules (the
+        # recipe's runs trained with the defaults of then, 'range')
+        "exploit_rules": ("range", "clear_line"),
     }
 
 

@@ -233,7 +233,8 @@ def test_budgets_come_from_the_runs_then_their_records(
 
 def test_main_rows_take_the_default_rules_and_earlier_rows_the_papers() -> None:
     """The earlier rows as they were (keys, result files, `exploit_rules=paper`); the main rows
-    the study's agents with `exploit_rules=default` and each agent's default hand-over."""
+    the study's agents with the module's default rules by name (`exploit_rules=clear_line`: the
+    study's clear-line evaluations) and each agent's default hand-over."""
     by_key = {m.key: m for m in stages.methods()}
     assert list(by_key)[: len(stages.EARLIER)] == list(stages.EARLIER)
     assert set(stages.MAIN.values()) <= set(by_key)
@@ -262,38 +263,38 @@ def test_main_rows_take_the_default_rules_and_earlier_rows_the_papers() -> None:
         "exploit_rules=paper",
     )
     new = [k for k in stages.MAIN.values() if k not in stages.EARLIER]
-    assert all(by_key[k].exploit_rules == "default" for k in new if k != "scale_a")
+    assert all(by_key[k].exploit_rules == "clear_line" for k in new if k != "scale_a")
     so = "results/objectnav/stop_owner"
     assert by_key["frontier_default"].agent_args == (
         "--agent",
         "frontier",
         "--agent-option",
-        "exploit_rules=default",
+        "exploit_rules=clear_line",
     )
-    assert by_key["frontier_default"].result == f"{so}/eval_frontier.json"
-    assert by_key["frontier_default"].out_dir == "runs/eval/stop_owner_val400_frontier"
+    assert by_key["frontier_default"].result == f"{so}/eval_frontier_clear_line.json"
+    assert by_key["frontier_default"].out_dir == "runs/eval/stop_owner_val400_frontier_clear_line"
     assert by_key["il_decomp_default"].agent_args[3:] == (
         f"checkpoint={so}/il_explorer.pt",
         "exploit=true",
         "stop_owner=exploit",
         "convert_stop=true",
         "handover=frontier",
-        "exploit_rules=default",
+        "exploit_rules=clear_line",
     )
     assert by_key["il_decomp_default"].result == (
-        f"{so}/eval_il_explorer_as_exploit_handover_frontier.json"
+        f"{so}/eval_il_explorer_as_exploit_handover_frontier_clear_line.json"
     )
     scaled = {  # key: (run, result under stop_owner/ or benchmark/, exploit module)
         "scale_a": ("ppo_explorer_s0", f"{so}/eval_scale_ppo_explorer_s0_noexploit.json", False),
-        "scale_b": ("ppo_explorer_s0", f"{so}/eval_scale_ppo_explorer_s0.json", True),
+        "scale_b": ("ppo_explorer_s0", f"{so}/eval_scale_ppo_explorer_s0_clear_line.json", True),
         "scale_c": (
             "xgx_exploit_behaviour_s0",
-            f"{so}/eval_scale_xgx_exploit_behaviour_s0.json",
+            f"{so}/eval_scale_xgx_exploit_behaviour_s0_clear_line.json",
             True,
         ),
         "scale_c_paper": (
             "xgx_explorer_executed_s0",
-            f"{so}/eval_scale_xgx_explorer_executed_s0.json",
+            f"{so}/eval_scale_xgx_explorer_executed_s0_clear_line.json",
             True,
         ),
         "scale_b_seg": (
@@ -320,7 +321,7 @@ def test_main_rows_take_the_default_rules_and_earlier_rows_the_papers() -> None:
     # checkpoint's operating point); the earlier rows as they were measured, before goal
     # evidence existed: each frame's strictest masks
     assert by_key["scale_c_seg"].agent_args[-2:] == (
-        "exploit_rules=default",
+        "exploit_rules=clear_line",
         f"segmenter={stages.SEGMENTER}",
     )
     assert by_key["xgx_seg"].agent_args[-4:] == (

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from xgx.envs.objectnav.env import ObjectNavEnv
-from xgx.train.demos import DemosConfig, chunk_path, load_demos, record
+from xgx.train.demos import DemosConfig, check_meta, chunk_path, load_demos, meta_of, record
 
 
 def config(small_dataset: str, out: Path, **kw: object) -> DemosConfig:
@@ -75,6 +75,27 @@ def test_a_folder_recorded_differently_is_refused(small_dataset: str, tmp_path: 
         record(config(small_dataset, out, episodes=2, camera="48x48"))
     meta = json.loads((out / "meta.json").read_text())
     assert meta["expert"] == "shortest_path"
+
+
+def test_the_meta_records_the_experts_options_and_exploit_rules(
+    small_dataset: str, tmp_path: Path
+) -> None:
+    """`--expert-option` reaches the meta, and so do the exploit rules the expert runs with, by
+    the name 'default' resolves to; a folder whose rules differ is refused by name, one made
+    before the rules were recorded is not."""
+    pinned = meta_of(config(small_dataset, tmp_path, expert="frontier",
+                            expert_option=["exploit_rules=range"]), small_dataset, 3)  # fmt: skip
+    assert pinned["expert_options"] == {"exploit_rules": "range"}
+    assert pinned["exploit_rules"] == "range"
+    plain = meta_of(config(small_dataset, tmp_path, expert="frontier"), small_dataset, 3)
+    assert "expert_options" not in plain and plain["exploit_rules"] == "clear_line"
+    assert "exploit_rules" not in meta_of(config(small_dataset, tmp_path), small_dataset, 3)
+    meta_file = tmp_path / "meta.json"
+    with pytest.raises(SystemExit, match="expert_options"):
+        check_meta(plain, pinned, meta_file)
+    with pytest.raises(SystemExit, match="exploit_rules='range'"):
+        check_meta({**plain, "exploit_rules": "range"}, plain, meta_file)
+    check_meta({k: v for k, v in plain.items() if k != "exploit_rules"}, plain, meta_file)
 
 
 def test_a_recording_can_be_extended(small_dataset: str, tmp_path: Path) -> None:

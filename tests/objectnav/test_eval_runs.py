@@ -9,6 +9,7 @@ from pathlib import Path
 
 import pytest
 import torch
+import yaml
 
 from xgx.eval.objectnav import main
 from xgx.policy.objectnav_net import PolicyConfig, build_objectnav_policy
@@ -38,7 +39,7 @@ def test_eval_folder_refused_locked_resumed_and_summary_names_its_inputs(
     summary = json.loads((out / "summary.json").read_text())
     assert summary["checkpoint_sha256"] == file_sha256(tiny_checkpoint)
     assert summary["dataset_sha256"] == file_sha256(small_dataset)
-    assert summary["exploit_rules"] == "default" and summary["episodes"] == 3
+    assert summary["exploit_rules"] == "clear_line" and summary["episodes"] == 3  # resolved
     records = (out / "episodes.jsonl").read_text().splitlines()
     assert len(records) == 3
     # the folder holds results: refused, and nothing is touched
@@ -63,6 +64,12 @@ def test_eval_folder_refused_locked_resumed_and_summary_names_its_inputs(
     other = [*args[:4], "deterministic=true", *args[4:], "--resume"]  # one more KEY=VALUE
     with pytest.raises(RuntimeError, match="changed agent_options"):
         main(other)
+    # a folder written before the clear-line study said 'default' for the rules now named
+    # 'range': it is not continued under today's default (refused by name)
+    saved = yaml.safe_load((out / "config.yaml").read_text())
+    (out / "config.yaml").write_text(yaml.safe_dump({**saved, "exploit_rules": "default"}))
+    with pytest.raises(RuntimeError, match="changed exploit_rules .checkpoint 'range', now 'clear"):
+        main([*args, "--resume"])
     assert main([*args, "--overwrite", "--episodes", "1"]) == 0
     assert len((out / "episodes.jsonl").read_text().splitlines()) == 1
 

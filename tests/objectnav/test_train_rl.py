@@ -306,7 +306,9 @@ SHIPPED = ROOT / "results" / "objectnav" / "xgx_cpu_v1.pt"  # the first shipped 
 
 
 @pytest.mark.skipif(not SHIPPED.exists(), reason="the old shipped checkpoint is not here")
-def test_older_checkpoints_still_start_and_resume_runs(small_dataset: str, tmp_path: Path) -> None:
+def test_older_checkpoints_still_start_and_resume_runs(
+    small_dataset: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     """The first shipped agent (written before the configs were grouped) starts a run as an IL
     checkpoint, and a checkpoint with the old flat train_config and no RNG state resumes."""
     run = tmp_path / "run"
@@ -320,6 +322,12 @@ def test_older_checkpoints_still_start_and_resume_runs(small_dataset: str, tmp_p
     for key in ("config", "rng", "frames", "step"):
         del state[key]
     torch.save(state, run / "latest.pt")
+    # 'default' in a config written before the clear-line study meant the rules now named
+    # 'range': resuming under today's default is a changed teacher, refused by name
+    capsys.readouterr()
+    assert main([*args, "--total-frames", "16", "--resume"]) == 1
+    assert "changed exploit_rules (checkpoint 'range', now 'clear_line')" in capsys.readouterr().err
+    args += ["--exploit-rules", "range"]
     assert main([*args, "--total-frames", "16", "--resume"]) == 0  # the last flag wins
     assert torch.load(run / "latest.pt", weights_only=False)["frames"] == 16
 

@@ -75,12 +75,14 @@ class FrontierExplorer:
         self.cfg = cfg or FrontierConfig()
         self.tilt_rad = tilt_rad
         # its own planner to reach frontiers, with the rules it recorded the demonstrations
-        # with (results/objectnav/il): the 50-degree cone, no dead-end STOP
+        # with (results/objectnav/il): the 50-degree cone, no dead-end STOP, a frontier reached
+        # by distance alone (the clear-line rule is the exploit module's, for goals)
         self.planner = PlannerConfig(
             stop_distance_m=0.3,
             window_margin_m=1.0,
             forward_cone_rad=math.radians(50.0),
             dead_end_stop_m=0.0,
+            stop_clear_line=False,
         )
         if task is not None:
             self.planner = self.planner.for_task(task)

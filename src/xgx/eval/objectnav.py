@@ -48,6 +48,7 @@ from xgx.envs.objectnav.env import ObjectNavEnv
 from xgx.envs.objectnav.noise import NoiseConfig
 from xgx.eval import failures
 from xgx.eval.trace import Tracer, episode_facts
+from xgx.exploit.module import legacy_rules_record, resolve_exploit_rules
 from xgx.runtime.mcap_log import sim_episode_log
 from xgx.task import metrics
 from xgx.task.embodiment import DEFAULT_EMBODIMENT, embodiment_preset
@@ -280,6 +281,7 @@ FIXED_ON_RESUME = (
     "agent_options",
     "dataset_sha256",
     "checkpoint_sha256",
+    "exploit_rules",
     "seed",
     "camera",
     "sliding",
@@ -296,6 +298,8 @@ def run_facts(cfg: EvalConfig, options: dict[str, Any], dataset_path: str) -> di
     rules = options.get("exploit_rules")
     if rules is None and "exploit_rules" in params:
         rules = params["exploit_rules"].default
+    if rules is not None:  # the rule set run, not 'default' (what it names changes)
+        rules = resolve_exploit_rules(rules)
     checkpoint = options.get("checkpoint")
     return {
         "agent": cfg.agent,
@@ -339,7 +343,7 @@ def evaluate_into(
     jsonl_path = run.path / "episodes.jsonl"
     done: list[dict[str, Any]] = []
     if run.resume is not None and (run.path / "config.yaml").exists():
-        saved = yaml.safe_load((run.path / "config.yaml").read_text()) or {}
+        saved = legacy_rules_record(yaml.safe_load((run.path / "config.yaml").read_text()) or {})
         fixed_on_resume(saved, facts, FIXED_ON_RESUME, str(run.path / "config.yaml"))
         done = [r for r in read_jsonl(jsonl_path) if r.get("episode_index", n) < n]
     run.write_config(facts)

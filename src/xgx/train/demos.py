@@ -28,12 +28,13 @@ demonstration sets fit in memory.
 
 from __future__ import annotations
 
+import inspect
 import json
 import multiprocessing as mp
 import os
 import sys
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -41,6 +42,7 @@ import numpy as np
 import tyro
 
 from xgx.envs.objectnav import dataset as ds
+from xgx.exploit.module import resolve_exploit_rules
 from xgx.task.embodiment import (
     DEFAULT_EMBODIMENT,
     HABITAT,
@@ -62,6 +64,9 @@ class DemosConfig:
 
     expert: str = "frontier"
     """frontier or shortest_path (any registered agent works)"""
+    expert_option: list[str] = field(default_factory=list)
+    """KEY=VALUE options of the expert, as `xgx eval --agent-option` (e.g. exploit_rules=range);
+    the meta records them, and the exploit rules they resolve to"""
     split: str = "train"
     """dataset split (its default cached file is generated on first use)"""
     dataset: str | None = None
@@ -147,10 +152,34 @@ def chunk_path(out_dir: Path, chunk: int) -> Path:
     return out_dir / f"chunk_{chunk:05d}.npz"
 
 
+def expert_options(cfg: DemosConfig) -> dict[str, Any]:
+    """The expert's `--expert-option`s, each typed by its factory (`xgx eval --agent-option`)."""
+    from xgx.agents.registry import agent_options
+
+    return agent_options(cfg.expert, cfg.expert_option)
+
+
+def expert_rules(expert: str, options: dict[str, Any]) -> str | None:
+    """The exploit rules `expert` runs with under `options`, resolved ('default' names a rule
+    set that changes, `xgx.exploit.module.resolve_exploit_rules`); None: it has none."""
+    from xgx.agents.registry import factory
+
+    params = inspect.signature(factory(expert)).parameters
+    if "exploit_rules" not in params:
+        return None
+    return resolve_exploit_rules(options.get("exploit_rules", params["exploit_rules"].default))
+
+
 def meta_of(cfg: DemosConfig, dataset_path: str, n: int) -> dict[str, Any]:
     embodiment = embodiment_preset(cfg.embodiment)
     # habitat's folders keep the meta they always had (absent: habitat, `demos_embodiment`)
-    extra = {} if embodiment == HABITAT else {"embodiment": embodiment.to_dict()}
+    extra: dict[str, Any] = {} if embodiment == HABITAT else {"embodiment": embodiment.to_dict()}
+    options = expert_options(cfg)
+    if options:  # absent: the expert's defaults, as in every folder made before the option
+        extra["expert_options"] = options
+    rules = expert_rules(cfg.expert, options)
+    if rules is not None:
+        extra["exploit_rules"] = rules
     return {
         "meta_version": META_VERSION,
         "expert": cfg.expert,
@@ -185,8 +214,13 @@ MATCH_KEYS = (
 
 
 def check_meta(found: dict[str, Any], wanted: dict[str, Any], path: Path) -> None:
-    for key in MATCH_KEYS:
-        if found.get(key) != wanted.get(key):
+    """`SystemExit` naming the first immutable fact of the recording at `path` that this run
+    would change: `MATCH_KEYS`, the expert's options (none in a folder made before them), and
+    the exploit rules where the folder records them (it does since 'default' changed)."""
+    keys = [*MATCH_KEYS, "expert_options"] + (["exploit_rules"] if "exploit_rules" in found else [])
+    defaults: dict[str, Any] = {"expert_options": {}}
+    for key in keys:
+        if found.get(key, defaults.get(key)) != wanted.get(key, defaults.get(key)):
             raise SystemExit(
                 f"{path}: recorded with {key}={found.get(key)!r}, this run asks for "
                 f"{wanted.get(key)!r}; use another --out-dir"
@@ -211,7 +245,7 @@ def _worker_env(cfg: DemosConfig, dataset_path: str) -> tuple[Any, Any]:
         )
         env.reset(seed=cfg.seed)
         _WORKER["env"] = env
-        _WORKER["agent"] = make_agent(cfg.expert, env)
+        _WORKER["agent"] = make_agent(cfg.expert, env, **expert_options(cfg))
     return _WORKER["env"], _WORKER["agent"]
 
 

@@ -32,7 +32,7 @@ import tyro
 
 from xgx.algo.ppo import PPOConfig
 from xgx.exploit.handover import DEFAULT_DELTA_M, HandoverPreset
-from xgx.exploit.module import ExploitRules
+from xgx.exploit.module import ExploitRules, resolve_exploit_rules
 from xgx.policy.stop import StopOwner
 from xgx.task.embodiment import embodiment_preset
 from xgx.utils.config import (
@@ -160,8 +160,9 @@ class ExploitOptions:
     """switch distance of the exploit module (none: the hand-over preset's, 2.5 m for xgx, 5 m
     for frontier; the config records the number)"""
     exploit_rules: ExploitRules = "default"
-    """the exploit module's rules: 'default', 'paper' or 'clear_line'
-    (`xgx.exploit.module.exploit_config`)"""
+    """the exploit module's rules (`xgx.exploit.module.ExploitRules`): 'default' (today
+    'clear_line'), 'clear_line', 'range' or 'paper'; the config records the rule set 'default'
+    resolved to"""
 
 
 @dataclass
@@ -239,6 +240,9 @@ def validate(cfg: TrainConfig) -> TrainConfig:
     require_fraction(cfg.ddppo, ("sync_fraction", "min_rollout_fraction"))
     if cfg.exploit.delta_m is None:  # recorded as a number, so resumes compare like with like
         cfg.exploit.delta_m = DEFAULT_DELTA_M[cfg.exploit.handover]
+    # recorded by the rule set's name, for the same reason (a config saying 'default' predates
+    # this and meant 'range': `legacy_rules_record`)
+    cfg.exploit.exploit_rules = resolve_exploit_rules(cfg.exploit.exploit_rules)
     if cfg.ppo.anchor_coef < 0:
         raise ValueError("--ppo.anchor-coef must not be negative")
     if cfg.ppo.anchor_coef > 0 and cfg.start.il_checkpoint is None:

@@ -13,6 +13,7 @@ from typing import Any, TypeVar
 from torch import nn
 
 from xgx.algo.distributed import Distributed
+from xgx.exploit.module import legacy_rules_record
 from xgx.policy.actor_critic import RecurrentActorCritic
 from xgx.policy.objectnav_net import PRESETS, PolicyConfig, build_objectnav_policy
 from xgx.policy.stop import forbidden_actions
@@ -57,7 +58,7 @@ def check_resumable(state: dict[str, Any], cfg: TrainConfig, path: Path) -> None
     """`CheckpointError` naming what makes `state` (read from `path`) unfit for this run."""
     if state["kind"] != CHECKPOINT_KIND:
         raise CheckpointError(f"{path} is a {state['kind']!r} checkpoint, not {CHECKPOINT_KIND!r}")
-    saved = state["train_config"]
+    saved = legacy_rules_record(state["train_config"])
     mode = saved.get("mode")
     if mode != cfg.mode:
         raise CheckpointError(f"{path} was trained with --mode {mode}, not {cfg.mode}")

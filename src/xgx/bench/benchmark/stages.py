@@ -7,7 +7,7 @@ config ("configured") or the copy of its summary committed under `results/` ("re
 
 Two row sets (`MAIN`, `EARLIER`): the main rows evaluate the agents of the STOP-ownership study
 (`results/objectnav/stop_owner/`, `benchmarks/stop_owner.sh`) with the exploit module's default
-rules; the earlier rows keep the 384k-frame runs this command trains, with the paper's rules.
+rules (clear-line, `DEFAULT_RULES`); the earlier rows keep the 384k-frame runs this command trains, with the paper's rules.
 The study's scaled runs are trained in pieces by `benchmarks/stop_owner.sh scale`, not here: a
 row of one counts only once its committed `train.json` says `finished: true` (`unfinished`).
 """
@@ -191,9 +191,11 @@ def val_houses() -> str:
 PAPER_RULES = "paper"
 """The exploit module's rules of the earlier rows (`xgx.exploit.module.exploit_config`): the
 paper's, which those rows and their trainings were measured with; they keep their own rows."""
-DEFAULT_RULES = "default"
-"""The rules of the main rows: the module's defaults since the last-mile study
-(results/objectnav/exploit_v6), which the STOP-ownership study trained and measured with."""
+DEFAULT_RULES = "clear_line"
+"""The rules of the main rows: the module's defaults since the clear-line study
+(results/objectnav/clear_line, `xgx.exploit.module.DEFAULT_EXPLOIT_RULES`). The STOP-ownership
+study trained with the rules before them ('range') and measured its agents under both;
+these rows are its clear-line evaluations (`benchmarks/stop_owner.sh clear-line`)."""
 
 
 def _policy(
@@ -462,8 +464,8 @@ def main_methods() -> list[Method]:
     for key, name, label, exploit, seg in scaled:
         if seg:  # the benchmark's own rows: stop_owner.sh has no learned-segmenter evaluation
             result, out_dir = f"{bench}/eval_{key}.json", f"runs/eval/bench_{key}"
-        else:  # stop_owner.sh eval-scale NAME: eval_scale_NAME[_noexploit]
-            row = f"scale_{name}" + ("" if exploit else "_noexploit")
+        else:  # stop_owner.sh eval-scale NAME val clear_line (or, without: eval_scale_NAME_noexploit)
+            row = f"scale_{name}" + (f"_{DEFAULT_RULES}" if exploit else "_noexploit")
             result, out_dir = f"{so}/eval_{row}.json", f"runs/eval/stop_owner_val400_{row}"
         rows.append(
             Method(
@@ -489,8 +491,8 @@ def main_methods() -> list[Method]:
             "frontier_default",
             "frontier exploration (classical)",
             ("--agent", "frontier", "--agent-option", f"exploit_rules={DEFAULT_RULES}"),
-            f"{so}/eval_frontier.json",
-            "runs/eval/stop_owner_val400_frontier",
+            f"{so}/eval_frontier_{DEFAULT_RULES}.json",
+            f"runs/eval/stop_owner_val400_frontier_{DEFAULT_RULES}",
             "none",
         ),
         Method(
@@ -503,8 +505,8 @@ def main_methods() -> list[Method]:
                 rules=DEFAULT_RULES,
                 options=("stop_owner=exploit", "convert_stop=true", "handover=frontier"),
             ),
-            f"{so}/eval_{handover}.json",
-            f"runs/eval/stop_owner_val400_{handover}",
+            f"{so}/eval_{handover}_{DEFAULT_RULES}.json",
+            f"runs/eval/stop_owner_val400_{handover}_{DEFAULT_RULES}",
             start,
         ),
         *rows,
