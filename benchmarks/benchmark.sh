@@ -3,7 +3,8 @@
 # replays/). Resumable: trainings continue from their checkpoints, finished stages and
 # evaluations are skipped. Two row sets (src/xgx/bench/benchmark/stages.py):
 # - main rows (Tables 1-3): the agents of the STOP-ownership study with the exploit module's
-#   default rules (exploit_rules=default) and each agent's default hand-over. Their scaled runs
+#   default rules by name (exploit_rules=clear_line; the study's runs trained with the rules
+#   before them, 'range') and each agent's default hand-over. Their scaled runs
 #   (1.536M RL frames) are trained in pieces by `benchmarks/stop_owner.sh scale NAME MINUTES`, not
 #   here; the benchmark evaluates a committed checkpoint only once its train.json says
 #   "finished": true (else the row is reported missing, with the frames done):
@@ -28,15 +29,15 @@
 # Shared rows, evaluated here only when missing (the agent, options and episodes of the script
 # named):
 #   results/objectnav/finetune/eval_{il_alone,a_ppo,il_exploit,b_ppo_exploit,c_xgx}.json
-#   (benchmarks/finetune.sh); results/objectnav/stop_owner/eval_frontier.json and
-#   results/objectnav/stop_owner/eval_il_explorer_as_exploit_handover_frontier.json
-#   (benchmarks/stop_owner.sh analysis, handover; the second was made from
-#   runs/il/v2_explorer/latest.pt, the weights of il_explorer.pt, which a new one uses),
-#   results/objectnav/stop_owner/eval_scale_ppo_explorer_s0_noexploit.json (row (a)),
-#   results/objectnav/stop_owner/eval_scale_ppo_explorer_s0.json (b),
-#   results/objectnav/stop_owner/eval_scale_xgx_exploit_behaviour_s0.json (c),
-#   results/objectnav/stop_owner/eval_scale_xgx_explorer_executed_s0.json (c')
-#   (benchmarks/stop_owner.sh eval-scale NAME).
+#   (benchmarks/finetune.sh); results/objectnav/stop_owner/eval_frontier_clear_line.json and
+#   results/objectnav/stop_owner/eval_il_explorer_as_exploit_handover_frontier_clear_line.json
+#   (benchmarks/stop_owner.sh clear-line val),
+#   results/objectnav/stop_owner/eval_scale_ppo_explorer_s0_noexploit.json (row (a),
+#   benchmarks/stop_owner.sh eval-scale NAME),
+#   results/objectnav/stop_owner/eval_scale_ppo_explorer_s0_clear_line.json (b),
+#   results/objectnav/stop_owner/eval_scale_xgx_exploit_behaviour_s0_clear_line.json (c),
+#   results/objectnav/stop_owner/eval_scale_xgx_explorer_executed_s0_clear_line.json (c')
+#   (benchmarks/stop_owner.sh clear-line val).
 # After the benchmark: the two earlier learned-segmenter rows at the segmenter's default masks:
 #   results/objectnav/benchmark/threshold0.5/eval_{il_rl_decomp_seg,xgx_seg}.json
 set -euo pipefail
