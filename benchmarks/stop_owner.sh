@@ -34,6 +34,8 @@
 #   benchmarks/stop_owner.sh test-refs   # the RL start and frontier (both hand-overs) on test
 #   benchmarks/stop_owner.sh clear-line [val|test]  # Table 2's rows with an exploit module and
 #                                        # its references again, exploit_rules=clear_line
+#   benchmarks/stop_owner.sh final-test  # the final table's test columns: clear-line test and
+#                                        # row (a) (no exploit module) on the test episodes
 #   benchmarks/stop_owner.sh handover    # each agent under the other's hand-over (the round-2
 #                                        # XGX screen with frontier's, frontier with XGX's)
 #   benchmarks/stop_owner.sh analysis    # what the explorer learned (item 4): frontier and the
@@ -281,6 +283,16 @@ clear_line() {  # split: Table 2 again with the exploit module's clear-line STOP
   eval_scale_all "$1" clear_line
 }
 
+final_test() {  # Table 2 on the 400 test episodes (the final table only, never a choice): the
+  # exploit module's defaults (clear_line) for every row that has one, and row (a), which has none
+  clear_line test
+  for name in ppo_explorer_s0 ppo_explorer_s1; do
+    if finished "$name" && [ ! -f "$OUT/test/eval_scale_${name}_noexploit.json" ]; then
+      ev_on test "scale_${name}_noexploit" "$OUT/scale/$name/latest.pt" exploit=false
+    fi
+  done
+}
+
 handover() {
   # XGX, trained with the paper's hand-over, run with the frontier expert's (goal range <= 5 m)
   ev screen2_xgx_exploit_behaviour_handover_frontier \
@@ -327,6 +339,7 @@ case "${1:-}" in
   eval-scale-all) eval_scale_all "${2:-val}" "${3:-range}" ;;
   test-refs) test_refs ;;
   clear-line) clear_line "${2:-val}" ;;
+  final-test) final_test ;;
   analysis) analysis ;;
   handover) handover ;;
   report) .venv/bin/python benchmarks/stop_owner_report.py "$OUT" ;;  # -> $OUT/table.md, $OUT/table.json, $OUT/curves.png

@@ -185,7 +185,16 @@ def table2(out: Path, rules: str = "range") -> tuple[list[str], dict, list[str]]
         if c_val and b_val:
             checks.append(f"(c) seed {seed} above (b) seed {seed} in val success, intervals apart: "
                           f"{above(c_val, b_val, 'success')}")  # fmt: skip
-        c_test = evals["test"].get(("c", seed))
+        c_test, b_test = evals["test"].get(("c", seed)), evals["test"].get(("b", seed))
+        start_test = evals["test"]["il_explorer_as_exploit_handover_frontier"]
+        if c_test and start_test:
+            up = c_test["success"] > start_test["success"] and c_test["spl"] > start_test["spl"]
+            checks.append(f"(c) seed {seed} above its IL start on test in success and SPL: {up} "
+                          f"({c_test['success']:.3f}/{c_test['spl']:.3f} vs "
+                          f"{start_test['success']:.3f}/{start_test['spl']:.3f})")  # fmt: skip
+        if c_test and b_test:
+            checks.append(f"(c) seed {seed} above (b) seed {seed} in test success, intervals apart: "
+                          f"{above(c_test, b_test, 'success')}")  # fmt: skip
         for ref in ("frontier", "frontier_handover_xgx"):
             f_test = evals["test"][ref]
             if c_test and f_test:
