@@ -101,3 +101,7 @@ archived:
     produced_by: written by hand
     commit: 285b0b5
     why: the analysis of the clear-line STOP rule's measurements beside it and in stop_owner/ (benchmarks/clear_line.sh, stop_owner.sh clear-line)
+  - path: results/objectnav/robustness/README.md
+    produced_by: written by hand
+    commit: c4582f5
+    why: the analysis of the robustness rows beside it (benchmarks/robustness.sh), and which rows are still to run
