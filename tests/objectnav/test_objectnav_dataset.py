@@ -111,3 +111,18 @@ def test_make_cli_writes_a_valid_file(tmp_path) -> None:  # type: ignore[no-unty
         == 0
     )
     assert len(ds.load(out)) == 4
+
+
+def test_a_saved_file_is_the_same_bytes_wherever_and_whenever_it_is_written(
+    small_dataset: str, tmp_path, monkeypatch
+) -> None:  # type: ignore[no-untyped-def]
+    """The recorded dataset sha256 identifies the episodes: no file name, time or pid inside."""
+    with gzip.open(small_dataset, "rt") as f:
+        data = json.load(f)
+    first, second = tmp_path / "a" / "val.json.gz", tmp_path / "b" / "other_name.json.gz"
+    ds.save(first, data)
+    monkeypatch.setattr("time.time", lambda: 2_000_000_000.0)  # another moment
+    monkeypatch.setattr("os.getpid", lambda: 99999)  # another process
+    ds.save(second, data)
+    assert first.read_bytes() == second.read_bytes()
+    assert ds.load(second) == ds.load(small_dataset)

@@ -333,11 +333,17 @@ def to_json(
 
 
 def save(path: str | os.PathLike[str], data: dict[str, Any]) -> None:
+    """Write `data` to `path` atomically, byte for byte the same on every machine and run: the
+    gzip header carries no file name and a zero time, so the sha256 that results record of an
+    episode file identifies its episodes (a file remade on a fresh machine has the same hash)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_suffix(path.suffix + f".tmp{os.getpid()}")
-    with gzip.open(tmp, "wt", encoding="utf-8") as f:
-        json.dump(data, f)
+    with (
+        open(tmp, "wb") as raw,
+        gzip.GzipFile(filename="", mode="wb", fileobj=raw, mtime=0) as gz,
+    ):
+        gz.write(json.dumps(data).encode("utf-8"))
     tmp.replace(path)
 
 
