@@ -22,6 +22,7 @@ from xgx.envs.objectnav.env import ObjectNavEnv
 from xgx.eval.objectnav import run_episode
 from xgx.policy.objectnav_net import PolicyConfig, build_objectnav_policy
 from xgx.runtime.client import NavigatorClient, ServerError
+from xgx.runtime.navigator import ROBOT_MODULE
 from xgx.runtime.wire import pack_array
 from xgx.task.spec import CATEGORIES, STOP
 
@@ -107,9 +108,12 @@ def test_served_episode_takes_the_in_process_agents_actions(
     index: int, small_dataset: str, checkpoint: Path, client: NavigatorClient
 ) -> None:
     """Episodes 2 and 4 of the small dataset: the explorer searches, then the exploit module
-    drives to the goal it saw and stops; the waypoint is that goal, in the poses' world frame."""
+    drives to the goal it saw and stops; the waypoint is that goal, in the poses' world frame.
+    The server's module has the robot's settings (`ROBOT_MODULE`), given to the agent here."""
     env = ObjectNavEnv(dataset_path=small_dataset, camera=CAMERA)
-    agent = make_agent("policy", env, checkpoint=str(checkpoint), exploit=True, seed=SEED)
+    agent = make_agent(
+        "policy", env, checkpoint=str(checkpoint), exploit=True, seed=SEED, **ROBOT_MODULE
+    )
     reference = Recorder(agent)
     record = run_episode(env, reference, index)  # as `xgx eval` runs it
     phases = list(agent.log.phases)
@@ -271,3 +275,20 @@ def test_with_a_segmenter_the_goal_mask_is_its_own(checkpoint: Path) -> None:
     assert nav.step(f["rgb"], f["depth"], (0, 0, 0), 0.0).phase == "explore"
     with pytest.raises(NavigatorError, match=f"segments with {segmenter}: do not give semantic"):
         nav.step(f["rgb"], f["depth"], (0, 0, 0), 1.0, f["semantic"])
+
+
+def test_the_robot_module_settings_are_the_navigators_defaults(checkpoint: Path) -> None:
+    """The Navigator (and so `xgx serve`) runs the exploit module with `ROBOT_MODULE`'s settings;
+    None gives the module's own defaults, the simulator benchmark's."""
+    from xgx.exploit.module import ExploitConfig
+    from xgx.runtime import Navigator
+    from xgx.runtime.server import ServeConfig
+
+    cfg = Navigator(checkpoint, CAMERA, seed=SEED).agent.exploit.cfg
+    assert (cfg.goal_erode_px, cfg.axes_chord_samples) == (1, 8) == tuple(ROBOT_MODULE.values())
+    serve = ServeConfig()
+    assert (serve.goal_erode_px, serve.axes_chord_samples) == (1, 8)
+    sim = Navigator(checkpoint, CAMERA, goal_erode_px=None, axes_chord_samples=None).agent
+    default = ExploitConfig()
+    assert sim.exploit.cfg.goal_erode_px == default.goal_erode_px == 0
+    assert sim.exploit.cfg.axes_chord_samples == default.axes_chord_samples == 1

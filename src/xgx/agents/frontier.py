@@ -25,7 +25,7 @@ from scipy import ndimage
 
 from xgx.agents.composite import CompositeAgent, camera_of, task_of, tilt_of
 from xgx.exploit.camera import PinholeCamera, agent_pose, agent_to_episode, backproject
-from xgx.exploit.handover import HandoverPreset
+from xgx.exploit.handover import HandoverPreset, module_fields
 from xgx.exploit.handover import handover as handover_configs
 from xgx.exploit.local_map import LocalMap
 from xgx.exploit.module import ExploitRules
@@ -209,16 +209,20 @@ def frontier_expert(
     delta_m: float | None = None,
     exploit_rules: ExploitRules = "default",
     handover: HandoverPreset = "frontier",
+    goal_erode_px: int | None = None,
+    axes_chord_samples: int | None = None,
 ) -> CompositeAgent:
     """`--agent frontier`: frontier exploration until the goal is seen within `delta_m`, then
     the exploit module (ground-truth semantics; `exploit_rules` 'default', 'paper' or
     'clear_line', see `xgx.exploit.module.exploit_config`). `handover` (`xgx.exploit.handover`):
     'frontier' (goal range <= 5 m, as the demonstrations of results/objectnav/il were recorded)
     or 'xgx' (the paper's z-depth <= 2.5 m and the module's default map); `delta_m` replaces its
-    distance."""
+    distance. `goal_erode_px` and `axes_chord_samples` set the exploit module's
+    (`ExploitConfig`; None: the rules')."""
     camera = camera_of(env)
     tilt = tilt_of(env)
-    switch, exploit = handover_configs(handover, exploit_rules, delta_m)
+    fields = module_fields(goal_erode_px=goal_erode_px, axes_chord_samples=axes_chord_samples)
+    switch, exploit = handover_configs(handover, exploit_rules, delta_m, **fields)
     task = task_of(env)
     explorer = FrontierExplorer(camera, tilt_rad=tilt.initial_rad, task=task)
     agent = CompositeAgent(explorer, camera, switch, exploit, tilt=tilt, task=task)

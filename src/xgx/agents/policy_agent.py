@@ -25,7 +25,7 @@ import torch
 
 from xgx.agents.composite import CompositeAgent, camera_of, task_of, tilt_of
 from xgx.exploit.evidence import EvidenceConfig
-from xgx.exploit.handover import HandoverPreset
+from xgx.exploit.handover import HandoverPreset, module_fields
 from xgx.exploit.handover import handover as handover_configs
 from xgx.exploit.module import ExploitRules
 from xgx.perception.interface import Segmenter
@@ -222,6 +222,8 @@ def policy_agent(
     exploit_rules: ExploitRules = "default",
     device: Device = "cpu",
     handover: HandoverPreset | None = None,
+    goal_erode_px: int | None = None,
+    axes_chord_samples: int | None = None,
 ) -> PolicyExplorer | CompositeAgent:
     """`--agent policy`: options `checkpoint` (path), `exploit` (decomposition at inference;
     default: on where only the exploit module stops, `stop_owner=exploit`, else off),
@@ -247,7 +249,9 @@ def policy_agent(
     the policy runs: cpu, cuda or auto; `xgx eval --device` sets it; a policy passed in stays
     where it is), `handover` (`xgx.exploit.handover`: 'xgx', the paper's switch on the goal's
     z-depth, or 'frontier', the frontier expert's on its range, 5 m, with the expert's larger
-    map; default: the one the checkpoint was trained with, `checkpoint_handover`)."""
+    map; default: the one the checkpoint was trained with, `checkpoint_handover`),
+    `goal_erode_px` and `axes_chord_samples` (the exploit module's, `ExploitConfig`; None: the
+    rules')."""
     if explorer_stop is False:
         if stop_owner not in (None, "exploit"):
             raise ValueError(f"explorer_stop=false contradicts stop_owner={stop_owner}")
@@ -297,7 +301,8 @@ def policy_agent(
         evidence = {k: point[k] for k in EVIDENCE_SETTINGS}
     if handover is None:
         handover = "xgx" if checkpoint is None else checkpoint_handover(checkpoint)
-    switch, exploit_cfg = handover_configs(handover, exploit_rules, delta_m)
+    fields = module_fields(goal_erode_px=goal_erode_px, axes_chord_samples=axes_chord_samples)
+    switch, exploit_cfg = handover_configs(handover, exploit_rules, delta_m, **fields)
     agent = CompositeAgent(
         explorer,
         camera_of(env),

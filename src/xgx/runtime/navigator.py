@@ -43,6 +43,12 @@ from xgx.utils.device import Device
 
 Phase = Literal["explore", "exploit", "fallback"]
 
+ROBOT_MODULE: dict[str, int] = {"goal_erode_px": 1, "axes_chord_samples": 8}
+"""The exploit module's settings for a real depth sensor, the Navigator's defaults: goal cells
+without the goal mask's outline (whose depth may be read from the surface beside it) and the
+house-axes estimate that survives disparity rounding. On the simulator's exact depth they change
+little, under Redwood's depth noise much (results/objectnav/robustness/README.md)."""
+
 
 class NavigatorError(ValueError):
     """A refused input (shape, dtype, NaN pose, unknown category, call order): nothing changed."""
@@ -97,7 +103,9 @@ class Navigator:
     """The XGX agent of `checkpoint` for a robot with `camera` (a `Camera` or a preset name of
     `xgx.task.camera`); see the module docstring. `segmenter` (a checkpoint `.pt` or an external
     `module:factory`, `xgx.perception.external`) gives the goal mask; without one every `step`
-    needs `semantic`. The other arguments are `policy_agent`'s options of the same names."""
+    needs `semantic`. `goal_erode_px` and `axes_chord_samples` are the exploit module's
+    (`ExploitConfig`), by default `ROBOT_MODULE`'s (None: the module's own defaults, the
+    simulator benchmark's). The other arguments are `policy_agent`'s options of the same names."""
 
     def __init__(
         self,
@@ -109,6 +117,8 @@ class Navigator:
         deterministic: bool = False,
         delta_m: float | None = None,
         exploit_rules: ExploitRules = "default",
+        goal_erode_px: int | None = ROBOT_MODULE["goal_erode_px"],
+        axes_chord_samples: int | None = ROBOT_MODULE["axes_chord_samples"],
         threshold: float | None = None,
         min_component_pixels: int | None = None,
         threads: int = 1,
@@ -134,6 +144,8 @@ class Navigator:
             threshold=threshold,
             min_component_pixels=min_component_pixels,
             exploit_rules=exploit_rules,
+            goal_erode_px=goal_erode_px,
+            axes_chord_samples=axes_chord_samples,
             threads=threads,
             device=device,
         )

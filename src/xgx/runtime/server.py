@@ -34,7 +34,7 @@ import zmq
 
 from xgx.exploit.module import ExploitRules
 from xgx.runtime.mcap_log import McapLog
-from xgx.runtime.navigator import Navigator, NavigatorError
+from xgx.runtime.navigator import ROBOT_MODULE, Navigator, NavigatorError
 from xgx.runtime.wire import PROTOCOL, WireError, decode, encode, unpack_array
 from xgx.task.camera import camera_preset
 from xgx.task.spec import ACTION_NAMES, CATEGORIES
@@ -74,6 +74,12 @@ class ServeConfig:
     trained with, `xgx.exploit.handover`: 2.5 m for the paper's)"""
     exploit_rules: ExploitRules = "default"
     """the exploit module's rules (xgx.exploit.module.exploit_config)"""
+    goal_erode_px: int | None = ROBOT_MODULE["goal_erode_px"]
+    """the exploit module's goal cells leave out this many pixel rings of the goal mask's outline
+    (`ExploitConfig.goal_erode_px`; the robot default 1, `xgx.runtime.navigator.ROBOT_MODULE`)"""
+    axes_chord_samples: int | None = ROBOT_MODULE["axes_chord_samples"]
+    """the exploit module's house-axes estimate votes across this many depth samples
+    (`ExploitConfig.axes_chord_samples`; the robot default 8)"""
     threshold: float | None = None
     """the learned segmenter's confidence threshold (none: its checkpoint's operating point,
     else 0.5)"""
@@ -102,6 +108,8 @@ def navigator_of(cfg: ServeConfig) -> Navigator:
         deterministic=cfg.deterministic,
         delta_m=cfg.delta_m,
         exploit_rules=cfg.exploit_rules,
+        goal_erode_px=cfg.goal_erode_px,
+        axes_chord_samples=cfg.axes_chord_samples,
         threshold=cfg.threshold,
         min_component_pixels=cfg.min_component_pixels,
         threads=cfg.threads,
