@@ -11,11 +11,15 @@
 #   estimate   times a few episodes of each agent (runs/eval/robustness_estimate/) and the
 #              episode files, and prints every stage's estimated wall time at these counts
 #   exploit    the exploit module on last-mile starts (the module's defaults, as
-#              benchmarks/exploit_lastmile.sh; and with axes_chord_samples=8, the axes estimate
-#              that survives disparity rounding), every condition, and at `low` one component
-#              at a time (which one costs the issue's 0.90)
+#              benchmarks/exploit_lastmile.sh; with axes_chord_samples=8, the axes estimate
+#              that survives disparity rounding; and `robust`: that and goal_erode_px=1, goal
+#              cells without the mask's outline, whose depth may come from the surface beside),
+#              every condition, and at `low` one component at a time (which one costs the
+#              issue's 0.90)
 #   frontier   frontier exploration on whole episodes (the benchmark's rules), every condition
-#   xgx        the shipped XGX agent (results/objectnav/xgx_cpu.pt, the benchmark's rules)
+#   xgx        the shipped XGX agent (results/objectnav/xgx_cpu.pt, the benchmark's rules);
+#              and with the `robust` module under the depth-noise conditions
+#   row AGENT [CONDITION...]  those rows of one agent (e.g. `row frontier none low`)
 #   report     results/objectnav/robustness/{table.md,table.json,robustness.png}
 #   all        data, exploit, frontier, xgx, report
 # Conditions: each noise level with every component at it, one component at medium at a time,
@@ -23,6 +27,9 @@
 # (the exploit module and frontier, on ground-truth semantics) skip rgb=medium: with the noise
 # streams drawn per component it is their `none` row (docs/noise.md, Seeding).
 # Changing --episodes or --lastmile keeps the episodes recorded so far (resume extends or trims).
+# Each finished row is kept in results/objectnav/robustness/rows.jsonl (committed with the
+# table): on a fresh machine, without runs/eval, a stage skips the rows kept there with enough
+# episodes and runs the others; the report reads the kept rows where runs/eval lacks them.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 export MUJOCO_GL=egl
@@ -43,7 +50,9 @@ SHIPPED=results/objectnav/xgx_cpu.pt
 NOISE_CONDITIONS="none low medium high depth=medium rgb=medium actuation=medium odometry=medium"
 EMBODIMENT_CONDITIONS="stretch d435i"
 LOW_PARTS="depth=low actuation=low odometry=low"  # the exploit module's rows only
-NO_RGB_AGENTS="exploit exploit_chord8 frontier"
+NO_RGB_AGENTS="exploit exploit_chord8 exploit_robust frontier"
+ROBUST="axes_chord_samples=8 goal_erode_px=1"  # the exploit module's options of the robust rows
+XGX_ROBUST_CONDITIONS="none low medium high depth=medium"  # where depth noise is
 
 lastmile_data() {  # embodiment -> episode file: the 500 last-mile val starts (2.5 m, goal in view)
   if [ "$1" = habitat ]; then echo data/objectnav/val_lastmile_g6_500.json.gz
@@ -74,8 +83,10 @@ agent_args() {  # agent: its xgx eval arguments (agent, options, camera)
   case "$1" in
     exploit) echo "--agent exploit_lastmile --camera paper" ;;
     exploit_chord8) echo "--agent exploit_lastmile --agent-option axes_chord_samples=8 --camera paper" ;;
+    exploit_robust) echo "--agent exploit_lastmile --agent-option $ROBUST --camera paper" ;;
     frontier) echo "--agent frontier --agent-option exploit_rules=paper --camera 128" ;;
     xgx) echo "--agent policy --agent-option checkpoint=$SHIPPED exploit=true exploit_rules=paper --camera 128" ;;
+    xgx_robust) echo "--agent policy --agent-option checkpoint=$SHIPPED exploit=true exploit_rules=paper $ROBUST --camera 128" ;;
   esac
 }
 
@@ -99,13 +110,27 @@ ev() {  # agent condition episodes out_dir [extra xgx eval flags]: one row
     --embodiment "$embodiment" --jobs "$JOBS" --no-progress --json --out-dir "$dir" "$@" >/dev/null
 }
 
-rows() {  # agent: every condition of the agent's rows
-  local n=$EPISODES extra=""
-  case "$1" in exploit*) n=$LASTMILE extra=$LOW_PARTS ;; esac
-  for cond in $NOISE_CONDITIONS $EMBODIMENT_CONDITIONS $extra; do
+rows() {  # agent [condition...]: those of the agent's rows (default: every condition)
+  local agent=$1 n=$EPISODES conditions="$NOISE_CONDITIONS $EMBODIMENT_CONDITIONS"
+  case "$agent" in
+    exploit*) n=$LASTMILE conditions="$conditions $LOW_PARTS" ;;
+    xgx_robust) conditions=$XGX_ROBUST_CONDITIONS ;;
+  esac
+  shift
+  [ $# -eq 0 ] || conditions="$*"
+  set -- "$agent"
+  for cond in $conditions; do
     if [ "$cond" = rgb=medium ] && [[ " $NO_RGB_AGENTS " == *" $1 "* ]]; then continue; fi
+    if [ ! -d "runs/eval/robustness_$1_$(slug "$cond")" ] && kept "$1" "$cond" "$n"; then
+      continue  # finished on an earlier machine: its row is in $OUT/rows.jsonl
+    fi
     ev "$1" "$cond" "$n" "runs/eval/robustness_$1_$(slug "$cond")" --resume
+    .venv/bin/python benchmarks/robustness_report.py --runs runs/eval --out "$OUT" --keep "$1" "$cond"
   done
+}
+
+kept() {  # agent condition episodes: is a row of at least that many episodes in $OUT/rows.jsonl
+  .venv/bin/python benchmarks/robustness_report.py --out "$OUT" --kept "$1" "$2" --episodes "$3"
 }
 
 spread() {  # file every: every EVERY-th episode of the file (many houses, not the first few)
@@ -156,10 +181,11 @@ report() {  # -> $OUT/table.md, $OUT/table.json, $OUT/robustness.png
 case "${1:-}" in
   data) data ;;
   estimate) estimate ;;
-  exploit) rows exploit; rows exploit_chord8 ;;
+  exploit) rows exploit; rows exploit_chord8; rows exploit_robust ;;
   frontier) rows frontier ;;
-  xgx) rows xgx ;;
+  xgx) rows xgx; rows xgx_robust ;;
+  row) shift; rows "$@" ;;
   report) report ;;
-  all) data; rows exploit; rows exploit_chord8; rows frontier; rows xgx; report ;;
-  *) sed -n 2,25p "$0"; exit 2 ;;
+  all) data; rows exploit; rows exploit_chord8; rows exploit_robust; rows frontier; rows xgx; rows xgx_robust; report ;;
+  *) sed -n 2,32p "$0"; exit 2 ;;
 esac

@@ -6,21 +6,32 @@ Usage:
         --episodes 200 --lastmile 500 --jobs 2 [--missing-data 4]
 
 The first form reads RUNS/robustness_AGENT_CONDITION/summary.json (`xgx eval` summaries) for
-every row of `AGENTS` x `CONDITIONS` (and the exploit module's `LOW_PARTS`) and writes table.md,
-table.json and robustness.png into OUT:
+every row of `AGENTS` x `CONDITIONS` (and the exploit module's `LOW_PARTS`), or where RUNS lacks
+a row the one kept in OUT/rows.jsonl, and writes table.md, table.json and robustness.png into OUT:
 success and SPL with their 95% intervals as `xgx eval` computed them (Wilson for success,
 normal approximation for SPL: `xgx.task.metrics`), the change of success from the agent's `none`
 row, failure-class counts (`xgx.eval.failures`), and the issue's check of the exploit module at
 `low` (>= 0.90 last-mile success). A row without a summary is listed as missing, with the
 episodes recorded so far if its folder exists. The second form turns the timed samples of
 `benchmarks/robustness.sh estimate` into the wall time of each stage.
+
+    python benchmarks/robustness_report.py --keep AGENT CONDITION [--runs ..] [--out ..]
+    python benchmarks/robustness_report.py --kept AGENT CONDITION --episodes N [--out ..]
+
+OUT/rows.jsonl keeps each finished row (one line per agent and condition, the fields of
+table.json's rows), committed with the table, so that rows measured on one machine carry to the
+next: runs/ does not survive a session. `--keep` copies a finished row's summary into it (the
+script does after each row); `--kept` exits 0 when a row of at least N episodes is kept there
+(the script then skips it).
 """
 
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import os
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -28,12 +39,15 @@ from typing import Any
 AGENTS = {
     "exploit": "exploit module, last-mile starts (the module's defaults)",
     "exploit_chord8": "exploit module, last-mile starts, axes_chord_samples=8",
+    "exploit_robust": "exploit module, last-mile starts, robust (axes_chord_samples=8 "
+    "goal_erode_px=1)",
     "frontier": "frontier exploration, whole episodes",
     "xgx": "shipped XGX agent (xgx_cpu.pt), whole episodes",
+    "xgx_robust": "shipped XGX agent (xgx_cpu.pt) with the robust exploit module, whole episodes",
 }
 """row groups: the agent keys of benchmarks/robustness.sh and what each is"""
-LASTMILE_AGENTS = ("exploit", "exploit_chord8")
-NO_RGB_AGENTS = ("exploit", "exploit_chord8", "frontier")
+LASTMILE_AGENTS = ("exploit", "exploit_chord8", "exploit_robust")
+NO_RGB_AGENTS = ("exploit", "exploit_chord8", "exploit_robust", "frontier")
 """agents on ground-truth semantics that read no RGB: their rgb=medium row is their none row
 (each noise component draws from its own stream, docs/noise.md), so the script skips it"""
 NOISE_CONDITIONS = (
@@ -51,6 +65,13 @@ EMBODIMENTS = ("stretch", "d435i")
 CONDITIONS = NOISE_CONDITIONS + EMBODIMENTS
 LOW_PARTS = ("depth=low", "actuation=low", "odometry=low")
 """the exploit module's extra rows: `low` one component at a time (rgb: it reads none)"""
+XGX_ROBUST_CONDITIONS = ("none", "low", "medium", "high", "depth=medium")
+"""the robust module's XGX rows: where depth noise is (what the module's options change)"""
+VARIANTS = {
+    "exploit": ("exploit", "exploit_chord8", "exploit_robust"),
+    "xgx": ("xgx", "xgx_robust"),
+}
+"""side-by-side success of each agent's exploit-module variants (the comparison tables)"""
 NOT_RUN = "not run"
 LOW_BAR = 0.90
 """the issue's bar: the exploit module keeps this last-mile success at `low`"""
@@ -74,6 +95,8 @@ class Row:
 
 
 def conditions_of(agent: str) -> tuple[str, ...]:
+    if agent == "xgx_robust":
+        return XGX_ROBUST_CONDITIONS
     return CONDITIONS + LOW_PARTS if agent in LASTMILE_AGENTS else CONDITIONS
 
 
@@ -85,10 +108,59 @@ def row_dir(runs: Path, agent: str, condition: str) -> Path:
     return runs / f"robustness_{agent}_{slug(condition)}"
 
 
-def read_row(runs: Path, agent: str, condition: str) -> Row:
-    """The row's summary, or the note of why there is none."""
+KEEP = (
+    "episodes",
+    "success",
+    "success_ci95",
+    "spl",
+    "spl_ci95",
+    "failures",
+    "noise",
+    "embodiment",
+    "dataset",
+    "dataset_sha256",
+    "checkpoint_sha256",
+    "seed",
+    "camera",
+    "out_dir",
+    "command",
+)
+"""the fields of an `xgx eval` summary that table.json and rows.jsonl keep of each row"""
+KEPT = "rows.jsonl"
+
+
+def read_kept(out: Path) -> dict[tuple[str, str], dict[str, Any]]:
+    """OUT/rows.jsonl: (agent, condition) -> the kept row's summary fields."""
+    path = out / KEPT
+    if not path.exists():
+        return {}
+    kept = {}
+    for line in path.read_text().splitlines():
+        if line.strip():
+            r = json.loads(line)
+            kept[r["agent"], r["condition"]] = {k: r[k] for k in KEEP if k in r}
+    return kept
+
+
+def keep_row(runs: Path, out: Path, agent: str, condition: str) -> None:
+    """Copy the finished row's summary into OUT/rows.jsonl, replacing its earlier line."""
+    summary = json.loads((row_dir(runs, agent, condition) / "summary.json").read_text())
+    kept = read_kept(out)
+    kept[agent, condition] = {k: summary[k] for k in KEEP if k in summary}
+    out.mkdir(parents=True, exist_ok=True)
+    lines = [json.dumps({"agent": a, "condition": c, **s}) for (a, c), s in kept.items()]
+    tmp = out / (KEPT + ".tmp")
+    tmp.write_text("\n".join(lines) + "\n")
+    tmp.replace(out / KEPT)
+
+
+def read_row(
+    runs: Path, agent: str, condition: str, kept: dict[tuple[str, str], dict[str, Any]]
+) -> Row:
+    """The row's summary (this machine's evaluation, else the kept one), or the note of why
+    there is none."""
     if condition == "rgb=medium" and agent in NO_RGB_AGENTS:
-        none = read_row(runs, agent, "none")
+        none = read_row(runs, agent, "none", kept)
         return Row(
             agent, condition, none.summary, f"{NOT_RUN}: reads no RGB, the none row's numbers"
         )
@@ -96,6 +168,8 @@ def read_row(runs: Path, agent: str, condition: str) -> Row:
     summary_path = folder / "summary.json"
     if summary_path.exists():
         return Row(agent, condition, json.loads(summary_path.read_text()))
+    if (agent, condition) in kept:
+        return Row(agent, condition, kept[agent, condition])
     episodes = folder / "episodes.jsonl"
     if episodes.exists():
         recorded = sum(1 for line in episodes.read_text().splitlines() if line.strip())
@@ -155,6 +229,8 @@ def table_rows(
         "|---|---|---|---|---|---|",
     ]
     for cond in conditions:
+        if (agent, cond) not in rows:  # not one of the agent's conditions
+            continue
         r = rows[agent, cond]
         name = "habitat" if embodiments and cond == "none" else cond
         if r.summary is None:
@@ -192,6 +268,22 @@ def failure_table(rows: dict[tuple[str, str], Row]) -> list[str]:
     return lines
 
 
+def variants_table(rows: dict[tuple[str, str], Row], agents: tuple[str, ...]) -> list[str]:
+    """Success of each variant side by side, per condition the first variant has."""
+    lines = [
+        "| condition | " + " | ".join(agents) + " |",
+        "|---|" + "---|" * len(agents),
+    ]
+    for cond in conditions_of(agents[0]):
+        cells = []
+        for agent in agents:
+            r = rows.get((agent, cond))
+            cells.append("-" if r is None or r.summary is None else interval(r.summary, "success"))
+        if any(c != "-" for c in cells[1:]):
+            lines.append(f"| {cond} | " + " | ".join(cells) + " |")
+    return lines
+
+
 def figure(rows: dict[tuple[str, str], Row], path: Path) -> None:
     import matplotlib
 
@@ -210,8 +302,9 @@ def figure(rows: dict[tuple[str, str], Row], path: Path) -> None:
         for i, agent in enumerate(AGENTS):
             xs, ys, err = [], [], [[], []]
             for j, cond in enumerate(conditions):
-                s = rows[agent, cond].summary
-                if s is None or rows[agent, cond].note:  # missing, or another row's numbers
+                row = rows.get((agent, cond))
+                s = None if row is None else row.summary
+                if row is None or s is None or row.note:  # missing, or another row's numbers
                     continue
                 lo, hi = s["success_ci95"]
                 xs.append(j + (i - (len(AGENTS) - 1) / 2) * width)
@@ -233,8 +326,28 @@ def figure(rows: dict[tuple[str, str], Row], path: Path) -> None:
     plt.close(fig)
 
 
+def other_episode_files(rows: dict[tuple[str, str], Row]) -> list[str]:
+    """Rows whose recorded episode-file sha256 is not that of the file here now."""
+    here: dict[str, str | None] = {}
+    out = []
+    for r in rows.values():
+        s = r.summary
+        if s is None or r.note or "dataset" not in s:
+            continue
+        path = Path(s["dataset"])
+        if s["dataset"] not in here:
+            here[s["dataset"]] = (
+                hashlib.sha256(path.read_bytes()).hexdigest() if path.exists() else None
+            )
+        if here[s["dataset"]] not in (None, s.get("dataset_sha256")):
+            out.append(f"{r.agent} {r.condition}")
+    return out
+
+
 def report(runs: Path, out: Path) -> dict[str, Any]:
-    rows = {(a, c): read_row(runs, a, c) for a in AGENTS for c in conditions_of(a)}
+    kept = read_kept(out)
+    rows = {(a, c): read_row(runs, a, c, kept) for a in AGENTS for c in conditions_of(a)}
+    older_files = other_episode_files(rows)
     check = low_check(rows)
     missing = [
         f"{r.agent} {r.condition}: {r.note}"
@@ -249,7 +362,9 @@ def report(runs: Path, out: Path) -> dict[str, Any]:
         "on the last-mile val starts at the embodiment's native camera (habitat 640x480); "
         "frontier and XGX: the first whole val episodes of the tables' 400 (habitat; the same "
         "houses sampled for the other embodiments' radius) at 128x128 with the benchmark's "
-        "exploit rules (`exploit_rules=paper`). Intervals are 95% (Wilson for success).",
+        "exploit rules (`exploit_rules=paper`). Intervals are 95% (Wilson for success). "
+        f"Rows not in runs/eval come from {KEPT} beside this table (each finished row, kept "
+        "so that rows carry from machine to machine).",
         "",
         "## The exploit module at `low` (the issue's bar: >= 0.90 last-mile success)",
         "",
@@ -266,9 +381,22 @@ def report(runs: Path, out: Path) -> dict[str, Any]:
                 c["interval_vs_bar"]
             ]
         )
+    lines += [
+        "",
+        "## The exploit module's variants side by side (success [95% CI])",
+        "",
+        "`axes_chord_samples=8`: the house-axes estimate of the box STOP rule under disparity "
+        "rounding; `robust`: that and `goal_erode_px=1`, goal cells without the mask's outline "
+        "(whose depth a sensor's pixel jitter may read from the surface beside it). Rows where "
+        "a variant was run.",
+    ]
+    for agents in VARIANTS.values():
+        lines += ["", *variants_table(rows, agents)]
     for agent, label in AGENTS.items():
         lines += ["", f"## {label}", "", "Noise (habitat):", ""]
         lines += table_rows(agent, rows, NOISE_CONDITIONS, embodiments=False)
+        if agent == "xgx_robust":
+            continue  # no embodiment rows
         lines += ["", "Embodiments (no noise; habitat is the none row):", ""]
         lines += table_rows(agent, rows, ("none", *EMBODIMENTS), embodiments=True)
         if agent in LASTMILE_AGENTS:
@@ -284,13 +412,21 @@ def report(runs: Path, out: Path) -> dict[str, Any]:
         "",
         *failure_table(rows),
     ]
+    if older_files:
+        lines += [
+            "",
+            "## Rows measured on another copy of their episode file",
+            "",
+            "Their recorded sha256 is not that of the file here now (before commit 'Episode "
+            "files are the same bytes on every machine', a file's gzip header held the time and "
+            "pid of its writing, so a remade file hashed differently): "
+            + ", ".join(older_files)
+            + ".",
+        ]
     if missing:
         lines += ["", "## Missing rows", "", *(f"- {m}" for m in missing)]
     out.mkdir(parents=True, exist_ok=True)
     (out / "table.md").write_text("\n".join(lines) + "\n")
-    keep = ("episodes", "success", "success_ci95", "spl", "spl_ci95", "failures", "noise")
-    keep += ("embodiment", "dataset", "dataset_sha256", "checkpoint_sha256", "seed", "camera")
-    keep += ("out_dir", "command")
     table = {
         "command": "benchmarks/robustness.sh",
         "low_check": check,
@@ -301,11 +437,12 @@ def report(runs: Path, out: Path) -> dict[str, Any]:
                 "noise": r.noise,
                 "embodiment": r.embodiment,
                 "note": r.note,
-                **({k: r.summary[k] for k in keep if k in r.summary} if r.summary else {}),
+                **({k: r.summary[k] for k in KEEP if k in r.summary} if r.summary else {}),
             }
             for r in rows.values()
         ],
         "missing": missing,
+        "other_episode_files": older_files,
     }
     (out / "table.json").write_text(json.dumps(table, indent=1) + "\n")
     if any(r.summary is not None for r in rows.values()):
@@ -340,12 +477,14 @@ def estimate(sample_dir: Path, episodes: int, lastmile: int, jobs: int, missing_
         for cond in ("none", "high"):
             s = json.loads((sample_dir / f"{agent}_{cond}" / "summary.json").read_text())
             per_episode[agent, cond] = s["seconds"] / s["episodes"]
-    for cond in ("none", "high"):  # the chord variant costs what the defaults do
-        per_episode["exploit_chord8", cond] = per_episode["exploit", cond]
+    for cond in ("none", "high"):  # the module's variants cost what the defaults do
+        for variant in ("exploit_chord8", "exploit_robust"):
+            per_episode[variant, cond] = per_episode["exploit", cond]
+        per_episode["xgx_robust", cond] = per_episode["xgx", cond]
     stages = {
         "exploit": sum(stage_seconds(per_episode, a, lastmile, jobs) for a in LASTMILE_AGENTS),
         "frontier": stage_seconds(per_episode, "frontier", episodes, jobs),
-        "xgx": stage_seconds(per_episode, "xgx", episodes, jobs),
+        "xgx": sum(stage_seconds(per_episode, a, episodes, jobs) for a in ("xgx", "xgx_robust")),
     }
     data = json.loads((sample_dir / "data.json").read_text())
     # the sample made one last-mile and one whole-episode file of 2 houses; a file has 100
@@ -380,8 +519,17 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--lastmile", type=int, default=500)
     p.add_argument("--jobs", type=int, default=2)
     p.add_argument("--missing-data", type=int, default=0, help="episode files still to make")
+    p.add_argument("--keep", nargs=2, metavar=("AGENT", "CONDITION"), help="keep a finished row")
+    p.add_argument(
+        "--kept", nargs=2, metavar=("AGENT", "CONDITION"), help="exit 0 if the row is kept"
+    )
     args = p.parse_args(argv)
-    if args.estimate:
+    if args.keep:
+        keep_row(Path(args.runs), Path(args.out), *args.keep)
+    elif args.kept:
+        row = read_kept(Path(args.out)).get(tuple(args.kept))
+        sys.exit(0 if row is not None and row["episodes"] >= args.episodes else 1)
+    elif args.estimate:
         estimate(Path(args.estimate), args.episodes, args.lastmile, args.jobs, args.missing_data)
     else:
         report(Path(args.runs), Path(args.out))
