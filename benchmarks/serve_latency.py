@@ -19,6 +19,7 @@ import argparse
 import json
 import os
 import platform
+import shlex
 import shutil
 import subprocess
 import sys
@@ -52,6 +53,7 @@ def start_server(
     cmd += ["--camera", args.camera, "--threads", "1", "--bind", "tcp://127.0.0.1:*"]
     if segmenter is not None:
         cmd += ["--segmenter", segmenter]
+    cmd += shlex.split(args.server_args)
     if shutil.which("taskset") and (os.cpu_count() or 1) > 1:
         cmd = ["taskset", "-c", str(args.server_cpu), *cmd]
     env = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
@@ -116,6 +118,11 @@ def main() -> None:
     p.add_argument("--steps", type=int, default=500, help="timed steps per mode, at most")
     p.add_argument("--warmup", type=int, default=5, help="first steps left out of the statistics")
     p.add_argument("--server-cpu", type=int, default=0, help="the core xgx serve is pinned to")
+    p.add_argument(
+        "--server-args",
+        default="",
+        help="more `xgx serve` options, one string (e.g. '--goal-erode-px None')",
+    )
     p.add_argument("--out", default="results/objectnav/serve_latency.json")
     args = p.parse_args()
     if (os.cpu_count() or 1) > 1 and hasattr(os, "sched_setaffinity"):
@@ -138,6 +145,7 @@ def main() -> None:
         "checkpoint": args.checkpoint,
         "checkpoint_sha256": file_sha256(args.checkpoint),
         "segmenter": args.segmenter if "segmenter" in args.modes else None,
+        "server_args": args.server_args,
         "torch_threads": 1,
         "server_cpu": args.server_cpu if shutil.which("taskset") else None,
         "target_median_ms": 30,
