@@ -34,8 +34,9 @@
 #   benchmarks/stop_owner.sh test-refs   # the RL start and frontier (both hand-overs) on test
 #   benchmarks/stop_owner.sh clear-line [val|test]  # Table 2's rows with an exploit module and
 #                                        # its references again, exploit_rules=clear_line
-#   benchmarks/stop_owner.sh final-test  # the final table's test columns: clear-line test and
-#                                        # row (a) (no exploit module) on the test episodes
+#   benchmarks/stop_owner.sh final-test [NAME]  # the final table's test columns: clear-line
+#                                        # test and row (a) (no exploit module) on the test
+#                                        # episodes; NAME: only that finished run's rows
 #   benchmarks/stop_owner.sh handover    # each agent under the other's hand-over (the round-2
 #                                        # XGX screen with frontier's, frontier with XGX's)
 #   benchmarks/stop_owner.sh analysis    # what the explorer learned (item 4): frontier and the
@@ -101,8 +102,27 @@ eval400() {  # split name xgx-eval-options...: 400 episodes of val or test (the 
   fi
   make_data
   mkdir -p "$OUT/test"
+  if [ -z "${REDO:-}" ] && current "$json" "$data" "$@"; then
+    echo "eval $name ($split): committed and current, skipped (REDO=1 redoes it)" >&2
+    return 0
+  fi
   $XGX eval "$@" --dataset "$data" --episodes 400 --camera 128 --jobs 2 --no-progress --resume \
     --out-dir "$dir" --json >"$json"
+}
+
+current() {  # json dataset xgx-eval-options...: the committed evaluation is whole (400 episodes)
+  # and made from today's episode file and checkpoint: a fresh machine need not redo it
+  [ -f "$1" ] || return 1
+  local ckpt="" arg
+  for arg in "${@:3}"; do
+    case "$arg" in checkpoint=*) ckpt=${arg#checkpoint=} ;; esac
+  done
+  .venv/bin/python -c 'import json, sys
+from xgx.utils.hashing import file_sha256
+s = json.load(open(sys.argv[1]))
+ok = s.get("episodes") == 400 and s.get("dataset_sha256") == file_sha256(sys.argv[2])
+ok = ok and (not sys.argv[3] or s.get("checkpoint_sha256") == file_sha256(sys.argv[3]))
+sys.exit(0 if ok else 1)' "$1" "$2" "$ckpt"
 }
 
 make_data() {  # the val and test episode sets, written once
@@ -283,10 +303,19 @@ clear_line() {  # split: Table 2 again with the exploit module's clear-line STOP
   eval_scale_all "$1" clear_line
 }
 
-final_test() {  # Table 2 on the 400 test episodes (the final table only, never a choice): the
-  # exploit module's defaults (clear_line) for every row that has one, and row (a), which has none
-  clear_line test
-  for name in ppo_explorer_s0 ppo_explorer_s1; do
+final_test() {  # [name]: Table 2 on the 400 test episodes (the final table only, never a
+  # choice): the exploit module's defaults (clear_line) for every row that has one, and row (a),
+  # which has none; with a name, only that finished run's rows
+  local names=(ppo_explorer_s0 ppo_explorer_s1)
+  if [ -n "${1:-}" ]; then
+    finished "$1" || { echo "final-test $1: not finished" >&2; return 1; }
+    eval_scale "$1" test clear_line
+    names=("$1")
+  else
+    clear_line test
+  fi
+  for name in "${names[@]}"; do
+    [ "${name%%_*}" = ppo ] || continue
     if finished "$name" && [ ! -f "$OUT/test/eval_scale_${name}_noexploit.json" ]; then
       ev_on test "scale_${name}_noexploit" "$OUT/scale/$name/latest.pt" exploit=false
     fi
@@ -339,9 +368,9 @@ case "${1:-}" in
   eval-scale-all) eval_scale_all "${2:-val}" "${3:-range}" ;;
   test-refs) test_refs ;;
   clear-line) clear_line "${2:-val}" ;;
-  final-test) final_test ;;
+  final-test) final_test "${2:-}" ;;
   analysis) analysis ;;
   handover) handover ;;
   report) .venv/bin/python benchmarks/stop_owner_report.py "$OUT" ;;  # -> $OUT/table.md, $OUT/table.json, $OUT/curves.png
-  *) sed -n 2,38p "$0"; exit 2 ;;
+  *) sed -n 2,45p "$0"; exit 2 ;;
 esac
