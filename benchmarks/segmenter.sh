@@ -4,11 +4,12 @@
 #   benchmarks/segmenter.sh recipe MINUTES  # the agent-view recipe (issue 18): one piece of at
 #                                        # most MINUTES of training, resumed on every call; once
 #                                        # the run is finished, its export and evaluation
+#                                        # (THREADS=2: the piece's torch threads, default 1)
 #   benchmarks/segmenter.sh recipe-eval  # (again) the export and evaluation of the finished run
 #   benchmarks/segmenter.sh speed        # per-frame inference time of both networks, one core
 #   benchmarks/segmenter.sh operating-point  # choose SEG's operating point on whole episodes of
 #                                        # training houses and record it in SEG (issue 18 item 3)
-# CPU only, one torch thread; check `uptime` first: the machine is shared.
+# CPU only, one torch thread unless THREADS says more; check `uptime` first: the machine is shared.
 set -euo pipefail
 export MUJOCO_GL=egl
 XGX=.venv/bin/xgx
@@ -84,7 +85,10 @@ recipe() {  # minutes
   elif [ -f "$REC/latest.pt" ]; then
     start=(--resume "$REC/latest.pt" --run-dir "$RUN")  # a fresh machine: the committed piece
   fi
-  $XGX segmenter train "${start[@]}" --max-minutes "$1" --no-progress >"$REC/train.json"
+  # THREADS: torch threads of this piece (default 1: the machine is usually shared; 2 when
+  # nothing else runs on the 2 cores)
+  $XGX segmenter train "${start[@]}" --torch-threads "${THREADS:-1}" --max-minutes "$1" \
+    --no-progress >"$REC/train.json"
   cp "$RUN/latest.pt" "$REC/latest.pt"
   .venv/bin/python -c 'import json, subprocess, sys, time
 s = json.load(open(sys.argv[1]))
@@ -128,5 +132,5 @@ case "${1:-first}" in
   recipe-eval) recipe_eval ;;
   operating-point) operating_point ;;
   speed) .venv/bin/python benchmarks/segmenter_speed.py --out "$OUT/segmenter_speed.json" ;;  # -> results/objectnav/segmenter_speed.json
-  *) sed -n 2,11p "$0"; exit 2 ;;
+  *) sed -n 2,12p "$0"; exit 2 ;;
 esac

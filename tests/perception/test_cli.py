@@ -6,6 +6,7 @@ import json
 from pathlib import Path
 
 import pytest
+import torch
 
 from xgx.cli import main
 
@@ -19,7 +20,13 @@ def test_train_resume_eval(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> N
     args = ["segmenter", "train", *small, "--optim.steps", "4", "--checkpoint-every", "2"]
     assert main([*args, "--eval-every", "2", "--run-dir", str(run), "--no-progress"]) == 0
     assert sorted(p.name for p in (run / "ckpt").iterdir()) == ["ckpt_2.pt", "ckpt_4.pt"]
-    assert main(["segmenter", "train", "--resume", str(run), "--no-progress"]) == 0
+    threads = torch.get_num_threads()
+    try:  # a resumed piece runs on the cores it has now, whatever the first one had
+        resume = ["segmenter", "train", "--resume", str(run), "--torch-threads", "2"]
+        assert main([*resume, "--no-progress"]) == 0
+        assert torch.get_num_threads() == 2
+    finally:
+        torch.set_num_threads(threads)
     assert list((tmp_path / "data" / "segmenter").glob("train_*.npz"))  # frames cached
     out = tmp_path / "seg.json"
     png = tmp_path / "examples.png"

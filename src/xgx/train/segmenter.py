@@ -23,8 +23,9 @@ TensorBoard events (`losses/…`, `train/…`, `eval/…`), `ckpt/ckpt_{step}.pt
 (model, optimiser, step, RNG states, config, version); an existing non-empty `--run-dir` is
 refused without `--resume` or `--overwrite`. `--resume RUN_DIR` (or `--resume CKPT.pt`, or a
 plain `--resume` with `--run-dir`) continues from that checkpoint with the config stored in it
-(only `max_minutes`, `progress` and `device` come from the command line), so a run goes on in
-pieces of at most `--max-minutes` (the summary line says `finished` false until the last step).
+(only `max_minutes`, `progress`, `device` and `torch_threads` come from the command line: where
+and on how many cores it runs now), so a run goes on in pieces of at most `--max-minutes` (the
+summary line says `finished` false until the last step).
 SIGINT/SIGTERM save a checkpoint and stop. Frames are cached under `data/segmenter/` keyed by
 their config.
 """
@@ -137,7 +138,7 @@ class TrainConfig:
     threshold: float = 0.5
     """confidence threshold of the validation metrics logged during training"""
     torch_threads: int = 1
-    """torch CPU threads (the machine is shared)"""
+    """torch CPU threads (the machine is shared); a resumed run takes the command line's"""
     device: Device = "auto"
     """where the network trains: auto (CUDA when present), cpu or cuda (`xgx.utils.device`)"""
     run_dir: str | None = None
@@ -481,6 +482,7 @@ def main(argv: list[str]) -> int:
         cfg = config_from_dict(load_checkpoint(ckpt)["config"])
         cfg.max_minutes, cfg.progress, cfg.resume = cli.max_minutes, cli.progress, cli.resume
         cfg.device = cli.device  # where it runs now, not where it ran
+        cfg.torch_threads = cli.torch_threads  # the cores it has now (not the model's maths)
         cfg.overwrite = False
         resume = str(ckpt)
     else:
