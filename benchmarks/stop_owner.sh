@@ -37,6 +37,7 @@
 #   benchmarks/stop_owner.sh final-test [NAME]  # the final table's test columns: clear-line
 #                                        # test and row (a) (no exploit module) on the test
 #                                        # episodes; NAME: only that finished run's rows
+#   benchmarks/stop_owner.sh greedy      # (c) seed 0 with argmax actions on val (clear-line)
 #   benchmarks/stop_owner.sh handover    # each agent under the other's hand-over (the round-2
 #                                        # XGX screen with frontier's, frontier with XGX's)
 #   benchmarks/stop_owner.sh analysis    # what the explorer learned (item 4): frontier and the
@@ -322,6 +323,13 @@ final_test() {  # [name]: Table 2 on the 400 test episodes (the final table only
   done
 }
 
+greedy() {  # (c) seed 0 with the explorer's argmax action instead of a sample, the exploit
+  # module's default rules, on val: an inference choice (SPL), so val only
+  ev_on val scale_xgx_exploit_behaviour_s0_clear_line_greedy \
+    "$OUT/scale/xgx_exploit_behaviour_s0/latest.pt" exploit=true exploit_rules=clear_line \
+    deterministic=true
+}
+
 handover() {
   # XGX, trained with the paper's hand-over, run with the frontier expert's (goal range <= 5 m)
   ev screen2_xgx_exploit_behaviour_handover_frontier \
@@ -371,6 +379,7 @@ case "${1:-}" in
   final-test) final_test "${2:-}" ;;
   analysis) analysis ;;
   handover) handover ;;
+  greedy) greedy ;;
   report) .venv/bin/python benchmarks/stop_owner_report.py "$OUT" ;;  # -> $OUT/table.md, $OUT/table.json, $OUT/curves.png
-  *) sed -n 2,45p "$0"; exit 2 ;;
+  *) sed -n 2,46p "$0"; exit 2 ;;
 esac
