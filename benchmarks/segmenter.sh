@@ -9,6 +9,8 @@
 #   benchmarks/segmenter.sh speed        # per-frame inference time of both networks, one core
 #   benchmarks/segmenter.sh operating-point  # choose SEG's operating point on whole episodes of
 #                                        # training houses and record it in SEG (issue 18 item 3)
+#   benchmarks/segmenter.sh lastmile     # the last mile with ground-truth vs SEG's masks: 500 val
+#                                        # starts, the exploit module's defaults (~5 min each)
 # CPU only, one torch thread unless THREADS says more; check `uptime` first: the machine is shared.
 set -euo pipefail
 export MUJOCO_GL=egl
@@ -126,11 +128,29 @@ operating_point() {
     --out results/objectnav/segmenter_operating_point.json
 }
 
+# Issue 18's last-mile bar: the 500 validation starts of benchmarks/exploit_lastmile.sh (goal
+# visible within 2.5 m; 100 houses), the exploit module's default rules and SEG at the operating
+# point its checkpoint records (`operating-point` first), against ground-truth masks on the same
+# starts. Both at 128x128, the segmenter's resolution: the committed ground-truth 0.974 of
+# results/objectnav/exploit_lastmile.json is the 640x480 camera and the rules of then ('range').
+lastmile() {
+  local data=data/objectnav/val_lastmile_g6_500.json.gz
+  [ -f "$data" ] || $XGX dataset make --split val --rules.last-mile --houses 100 \
+    --episodes-per-house 5 --out "$data"
+  mkdir -p results/objectnav/segmenter_lastmile
+  local common=(--dataset "$data" --episodes 500 --camera 128 --jobs 2 --json --no-progress --overwrite)
+  $XGX eval --agent exploit_lastmile "${common[@]}" --out-dir runs/eval/segmenter_lastmile_gt \
+    >results/objectnav/segmenter_lastmile/ground_truth.json
+  $XGX eval --agent exploit_lastmile_learned --agent-option checkpoint="$SEG" "${common[@]}" \
+    --out-dir runs/eval/segmenter_lastmile_learned >results/objectnav/segmenter_lastmile/learned.json
+}
+
 case "${1:-first}" in
   first) first_train; first_eval; thresholds ;;
   recipe) recipe "$2" ;;
   recipe-eval) recipe_eval ;;
   operating-point) operating_point ;;
+  lastmile) lastmile ;;
   speed) .venv/bin/python benchmarks/segmenter_speed.py --out "$OUT/segmenter_speed.json" ;;  # -> results/objectnav/segmenter_speed.json
-  *) sed -n 2,12p "$0"; exit 2 ;;
+  *) sed -n 2,14p "$0"; exit 2 ;;
 esac

@@ -407,6 +407,37 @@ def test_an_evaluation_of_another_checkpoint_is_made_again(
     assert stages.result_problem(c) is None  # the fake evaluation records no hash
 
 
+def test_a_learned_segmenter_row_of_another_segmenter_is_made_again(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A re-exported segmenter keeps its path: a learned-segmenter row whose result records
+    another segmenter hash, or none (made before the record), is evaluated again; one with
+    today's hash is current. Rows with ground truth do not look at it."""
+    monkeypatch.chdir(tmp_path)
+    _finished("xgx_exploit_behaviour_s0")
+    Path(stages.SEGMENTER).parent.mkdir(parents=True, exist_ok=True)
+    Path(stages.SEGMENTER).write_bytes(b"new weights")
+    by_key = {m.key: m for m in stages.methods()}
+    seg, gt = by_key["scale_c_seg"], by_key["scale_c"]
+    ckpt = file_sha256(stages.scale_checkpoint("xgx_exploit_behaviour_s0"))
+    base = {**_summary(0.5), "checkpoint_sha256": ckpt}
+    Path(gt.result).parent.mkdir(parents=True, exist_ok=True)
+    Path(gt.result).write_text(json.dumps(base))
+    assert stages.result_problem(gt) is None
+    for recorded in ({}, {"segmenter_sha256": "0" * 64}):
+        Path(seg.result).parent.mkdir(parents=True, exist_ok=True)
+        Path(seg.result).write_text(json.dumps({**base, **recorded}))
+        problem = stages.result_problem(seg)
+        assert problem is not None and "segmenter_sha256" in problem
+    calls = _record_calls(monkeypatch)
+    stages.run_all(stages.BenchmarkConfig(only=["scale_c", "scale_c_seg"], progress=False))
+    assert len(calls) == 1 and f"segmenter={stages.SEGMENTER}" in calls[0]
+    Path(seg.result).write_text(
+        json.dumps({**base, "segmenter_sha256": file_sha256(stages.SEGMENTER)})
+    )
+    assert stages.result_problem(seg) is None
+
+
 def test_the_cli_entry_resolves() -> None:
     """`xgx benchmark objectnav` -> the package's `main` (src/xgx/cli.py's table)."""
     import importlib

@@ -82,3 +82,37 @@ def test_more_episodes_than_the_file_holds_is_refused(small_dataset: str) -> Non
     n = len(ds.load(small_dataset))
     with pytest.raises(ValueError, match=f"holds {n} episodes"):
         main(["--agent", "shortest_path", "--dataset", small_dataset, "--episodes", str(n + 1)])
+
+
+def test_a_learned_segmenter_is_named_by_its_hash_and_fixed_on_resume(
+    small_dataset: str, tiny_checkpoint: Path, tmp_path: Path
+) -> None:
+    """The summary records the learned segmenter's sha256 (a re-export keeps its path, and a
+    recorded operating point changes the file); resuming with another segmenter file is refused."""
+    from xgx.perception.model import ModelConfig, RedNetLite
+    from xgx.perception.segmenter import write_operating_point
+
+    seg = tmp_path / "seg.pt"
+    torch.manual_seed(0)
+    frames = {"split": "train", "houses": 1, "first_house": None, "width": 32, "height": 32}
+    config = {"model": {"widths": [8, 16, 16], "groups": 4}, "frames": frames}
+    model = RedNetLite(ModelConfig(widths=(8, 16, 16), groups=4))
+    torch.save({"version": "test", "config": config, "model": model.state_dict(), "step": 1}, seg)
+    out = tmp_path / "eval"
+    options = [f"checkpoint={tiny_checkpoint}", "exploit=true", f"segmenter={seg}"]
+    args = ["--agent", "policy", "--agent-option", *options, "--dataset", small_dataset]
+    args += ["--episodes", "1", "--camera", "32x32", "--no-progress", "--json"]
+    args += ["--out-dir", str(out)]
+    assert main(args) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["segmenter_sha256"] == file_sha256(seg)
+    assert summary["checkpoint_sha256"] == file_sha256(tiny_checkpoint)
+    point = {"threshold": 0.7, "min_component_pixels": 0, "goal_evidence": True}
+    point |= {"confirm_frames": 2, "confirm_probability": 0.9, "chosen_on": {}}
+    point |= {"criterion": "test", "command": "test", "success": 0.0, "spl": 0.0}
+    write_operating_point(seg, point)
+    with pytest.raises(RuntimeError, match="changed segmenter_sha256"):
+        main([*args, "--resume", "--episodes", "2"])
+    # without a learned segmenter there is no hash to record
+    assert main([*args[:3], options[0], *args[6:], "--overwrite"]) == 0
+    assert json.loads((out / "summary.json").read_text())["segmenter_sha256"] is None

@@ -172,6 +172,35 @@ def test_the_agent_takes_the_recorded_point_and_an_option_wins(
     assert none.segmenter.threshold == 0.8
 
 
+def test_the_last_mile_agent_takes_the_recorded_point_too(seg: Path, robot: RobotSpec) -> None:
+    # `--agent exploit_lastmile_learned` (the last-mile benchmark with learned masks) runs at
+    # the same operating point as `--agent policy`: the checkpoint's, an option winning
+    assert make_agent("exploit_lastmile_learned", robot, checkpoint=str(seg)).operating_point == {
+        "threshold": 0.5,
+        "min_component_pixels": 0,
+        **{k: getattr(EvidenceConfig(), k) for k in OPERATING_POINT_SETTINGS[2:]},
+        "from": dict.fromkeys(OPERATING_POINT_SETTINGS, "default"),
+    }
+    write_operating_point(seg, POINT)
+    agent: Any = make_agent("exploit_lastmile_learned", robot, checkpoint=str(seg))
+    assert (agent.segmenter.threshold, agent.segmenter.min_component_pixels) == (0.8, 16)
+    cfg = agent.evidence.cfg
+    assert (cfg.goal_evidence, cfg.confirm_frames, cfg.confirm_probability) == (False, 3, 0.95)
+    assert agent.operating_point["from"] == dict.fromkeys(OPERATING_POINT_SETTINGS, "checkpoint")
+    given: Any = make_agent(
+        "exploit_lastmile_learned", robot, checkpoint=str(seg),
+        min_component_pixels="4", confirm_probability="0.9", delta_m="2.0",
+    )  # fmt: skip
+    assert (given.segmenter.threshold, given.segmenter.min_component_pixels) == (0.8, 4)
+    cfg = given.evidence.cfg
+    assert (cfg.goal_evidence, cfg.confirm_frames, cfg.confirm_probability) == (False, 3, 0.9)
+    assert given.switch.cfg.delta_m == 2.0  # the module's own options still reach it
+    assert [k for k, v in given.operating_point["from"].items() if v == "option"] == [
+        "min_component_pixels",
+        "confirm_probability",
+    ]
+
+
 def make_constant() -> Any:
     """A `module:factory` segmenter (labels only) for `load_segmenter`."""
 

@@ -369,8 +369,8 @@ def exploit_lastmile_learned(
     env: Any,
     checkpoint: str | None = None,
     segmenter: str | None = None,
-    threshold: float = 0.5,
-    min_component_pixels: int = 0,
+    threshold: float | None = None,
+    min_component_pixels: int | None = None,
     **options: Any,
 ) -> Any:
     """`--agent exploit_lastmile_learned`: `exploit_lastmile` whose goal mask comes from
@@ -379,12 +379,28 @@ def exploit_lastmile_learned(
     (confidence), `min_component_pixels` (drop smaller regions of the learned mask), and every
     option of `exploit_lastmile`. With goal evidence (the default) the learned segmenter's
     per-pixel probabilities feed the evidence; `threshold` and `min_component_pixels` shape its
-    labels, which the switch reads only with `goal_evidence=false`."""
+    labels, which the switch reads only with `goal_evidence=false`. The operating point
+    (those two, `goal_evidence`, `confirm_frames`, `confirm_probability`) is the one the
+    checkpoint records unless an option gives a setting, as for `--agent policy`
+    (`xgx.agents.policy_agent.effective_operating_point`); the agent's `operating_point` says
+    what it runs with."""
+    from xgx.agents.policy_agent import EVIDENCE_SETTINGS, effective_operating_point
     from xgx.perception.external import load_segmenter  # torch, only for this agent
 
     if (checkpoint is None) == (segmenter is None):
         raise ValueError("exploit_lastmile_learned: give exactly one of checkpoint= or segmenter=")
     spec = checkpoint if checkpoint is not None else str(segmenter)
-    return with_segmenter(
-        exploit_lastmile(env, **options), load_segmenter(spec, threshold, min_component_pixels)
+    given = {k: options.pop(k, None) for k in EVIDENCE_SETTINGS}
+    given = typed_options(
+        {k: v for k, v in given.items() if v is not None},
+        lastmile_option_types(),
+        "exploit_lastmile_learned",
     )
+    goal_source = load_segmenter(spec, threshold, min_component_pixels)
+    point = effective_operating_point(
+        goal_source,
+        {"threshold": threshold, "min_component_pixels": min_component_pixels, **given},
+    )
+    agent = exploit_lastmile(env, **options, **{k: point[k] for k in EVIDENCE_SETTINGS})
+    agent.operating_point = point
+    return with_segmenter(agent, goal_source)

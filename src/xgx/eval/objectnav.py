@@ -281,6 +281,7 @@ FIXED_ON_RESUME = (
     "agent_options",
     "dataset_sha256",
     "checkpoint_sha256",
+    "segmenter_sha256",
     "exploit_rules",
     "seed",
     "camera",
@@ -292,8 +293,9 @@ FIXED_ON_RESUME = (
 
 
 def run_facts(cfg: EvalConfig, options: dict[str, Any], dataset_path: str) -> dict[str, Any]:
-    """What identifies an evaluation: the agent, its options and checkpoint's hash, the dataset
-    and its hash, the exploit rules (None for an agent without them), seed, camera."""
+    """What identifies an evaluation: the agent, its options and the hashes of its checkpoint and
+    learned segmenter (`segmenter=PATH.pt`; None without one or for a `module:factory`), the
+    dataset and its hash, the exploit rules (None for an agent without them), seed, camera."""
     params = inspect.signature(factory(cfg.agent)).parameters
     rules = options.get("exploit_rules")
     if rules is None and "exploit_rules" in params:
@@ -301,10 +303,15 @@ def run_facts(cfg: EvalConfig, options: dict[str, Any], dataset_path: str) -> di
     if rules is not None:  # the rule set run, not 'default' (what it names changes)
         rules = resolve_exploit_rules(rules)
     checkpoint = options.get("checkpoint")
+    segmenter = options.get("segmenter")
+    learned = isinstance(segmenter, str | Path) and str(segmenter).endswith(".pt")
+    segmenter_sha = file_sha256(segmenter) if learned and segmenter is not None else None
     return {
         "agent": cfg.agent,
         "agent_options": options,
         "checkpoint_sha256": file_sha256(checkpoint) if checkpoint else None,
+        # the segmenter's weights and recorded operating point (a re-export keeps its path)
+        "segmenter_sha256": segmenter_sha,
         "exploit_rules": rules,
         "dataset": dataset_path,
         "dataset_sha256": file_sha256(dataset_path),
