@@ -430,8 +430,10 @@ def test_a_learned_segmenter_row_of_another_segmenter_is_made_again(
         problem = stages.result_problem(seg)
         assert problem is not None and "segmenter_sha256" in problem
     calls = _record_calls(monkeypatch)
-    stages.run_all(stages.BenchmarkConfig(only=["scale_c", "scale_c_seg"], progress=False))
+    cfg = stages.BenchmarkConfig(only=["scale_c", "scale_c_seg"], jobs=2, progress=False)
+    stages.run_all(cfg)
     assert len(calls) == 1 and f"segmenter={stages.SEGMENTER}" in calls[0]
+    assert calls[0][calls[0].index("--jobs") + 1] == "2"  # the benchmark's --jobs reaches it
     Path(seg.result).write_text(
         json.dumps({**base, "segmenter_sha256": file_sha256(stages.SEGMENTER)})
     )

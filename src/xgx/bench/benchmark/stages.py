@@ -535,6 +535,9 @@ class BenchmarkConfig:
     """method keys not to evaluate (reported as missing)"""
     only: list[str] = field(default_factory=list)
     """evaluate only these method keys, and train nothing (their checkpoints must be final)"""
+    jobs: int = 1
+    """worker processes of each evaluation (`xgx eval --jobs`: the same episodes, records and
+    summary as one process, in less wall time on several cores)"""
     progress: bool = True
 
 
@@ -548,8 +551,10 @@ def run_stage(argv: tuple[str, ...], log: Path) -> None:
         raise RuntimeError(f"`xgx {' '.join(argv)}` failed (exit {proc.returncode}); see {log}")
 
 
-def eval_argv(m: Method, episodes: int) -> tuple[str, ...]:
+def eval_argv(m: Method, episodes: int, jobs: int = 1) -> tuple[str, ...]:
     return ("eval", *m.agent_args, "--dataset", VAL, "--episodes", str(episodes)) + (
+        "--jobs",
+        str(jobs),
         "--camera",
         CAMERA,
         "--no-progress",
@@ -589,7 +594,7 @@ def run_all(cfg: BenchmarkConfig) -> None:
             continue
         stale = any(arg in retrained for arg in m.agent_args)  # its checkpoint will change
         if stale or result_problem(m) is not None:
-            todo.append((f"eval {m.key}", eval_argv(m, cfg.episodes), m))
+            todo.append((f"eval {m.key}", eval_argv(m, cfg.episodes, cfg.jobs), m))
     for k, (name, argv, method) in enumerate(todo):
         t0 = time.perf_counter()
         if cfg.progress:
