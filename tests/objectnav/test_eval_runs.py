@@ -116,3 +116,19 @@ def test_a_learned_segmenter_is_named_by_its_hash_and_fixed_on_resume(
     # without a learned segmenter there is no hash to record
     assert main([*args[:3], options[0], *args[6:], "--overwrite"]) == 0
     assert json.loads((out / "summary.json").read_text())["segmenter_sha256"] is None
+
+
+def test_the_summary_names_the_rules_an_agent_runs_with(small_dataset: str) -> None:
+    """The exploit rules are recorded resolved, also for an agent that declares them among its
+    `**options` (`exploit_lastmile`: the module's default when not given); None without them."""
+    from xgx.eval.objectnav import EvalConfig, run_facts
+    from xgx.exploit.module import DEFAULT_EXPLOIT_RULES
+
+    def rules(agent: str, **options: str) -> object:
+        return run_facts(EvalConfig(agent=agent), options, small_dataset)["exploit_rules"]
+
+    assert rules("exploit_lastmile") == DEFAULT_EXPLOIT_RULES == "clear_line"
+    assert rules("exploit_lastmile", exploit_rules="paper") == "paper"
+    assert rules("exploit_lastmile_learned") == DEFAULT_EXPLOIT_RULES
+    assert rules("frontier") == DEFAULT_EXPLOIT_RULES
+    assert rules("shortest_path") is None

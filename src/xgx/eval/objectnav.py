@@ -55,6 +55,7 @@ from xgx.task.embodiment import DEFAULT_EMBODIMENT, embodiment_preset
 from xgx.utils.checkpoint import fixed_on_resume
 from xgx.utils.device import Device, resolve_device
 from xgx.utils.hashing import file_sha256
+from xgx.utils.options import option_types
 from xgx.utils.procs import Interrupted, StopFlag, child_init, stop_on_signals
 from xgx.utils.runlog import ProgressLine
 from xgx.utils.runs import RunDir, append_line, read_jsonl, write_atomic
@@ -296,10 +297,13 @@ def run_facts(cfg: EvalConfig, options: dict[str, Any], dataset_path: str) -> di
     """What identifies an evaluation: the agent, its options and the hashes of its checkpoint and
     learned segmenter (`segmenter=PATH.pt`; None without one or for a `module:factory`), the
     dataset and its hash, the exploit rules (None for an agent without them), seed, camera."""
-    params = inspect.signature(factory(cfg.agent)).parameters
+    build = factory(cfg.agent)
+    params = inspect.signature(build).parameters
     rules = options.get("exploit_rules")
     if rules is None and "exploit_rules" in params:
         rules = params["exploit_rules"].default
+    elif rules is None and "exploit_rules" in option_types(build):
+        rules = "default"  # declared among **options (`exploit_lastmile`): the module's default
     if rules is not None:  # the rule set run, not 'default' (what it names changes)
         rules = resolve_exploit_rules(rules)
     checkpoint = options.get("checkpoint")
