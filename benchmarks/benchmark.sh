@@ -38,7 +38,8 @@
 #   results/objectnav/stop_owner/eval_scale_xgx_exploit_behaviour_s0_clear_line.json (c),
 #   results/objectnav/stop_owner/eval_scale_xgx_explorer_executed_s0_clear_line.json (c')
 #   (benchmarks/stop_owner.sh clear-line val).
-# After the benchmark: the two earlier learned-segmenter rows at the segmenter's default masks:
+# After the benchmark: the two earlier learned-segmenter rows at the first segmenter's default
+# masks (results/objectnav/segmenter_rednet_lite_128_v1.pt, the default when they were made):
 #   results/objectnav/benchmark/threshold0.5/eval_{il_rl_decomp_seg,xgx_seg}.json
 set -euo pipefail
 export MUJOCO_GL=egl
@@ -52,7 +53,7 @@ mkdir -p "$T05"
 seg05() {  # row checkpoint
   [ -s "$T05/eval_$1.json" ] && return 0
   .venv/bin/xgx eval --agent policy --agent-option checkpoint="$2" exploit=true exploit_rules=paper \
-    segmenter=results/objectnav/segmenter_rednet_lite_128.pt threshold=0.5 min_component_pixels=0 goal_evidence=false \
+    segmenter=results/objectnav/segmenter_rednet_lite_128_v1.pt threshold=0.5 min_component_pixels=0 goal_evidence=false \
     --dataset data/objectnav/val_g6_100x4.json.gz \
     --episodes 400 --camera 128 --no-progress --overwrite --out-dir "runs/eval/bench_$1_threshold0.5" --json --trace \
     > "$T05/eval_$1.json.tmp"

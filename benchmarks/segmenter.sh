@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # The commands behind every number in results/objectnav/segmenter*.json (run from the repo root).
-#   benchmarks/segmenter.sh [first]      # the first segmenter: train, evaluate, thresholds
+#   benchmarks/segmenter.sh [first]      # the first segmenter (SEG_V1): train, evaluate, thresholds
 #   benchmarks/segmenter.sh recipe MINUTES  # the agent-view recipe (issue 18): one piece of at
 #                                        # most MINUTES of training, resumed on every call; once
 #                                        # the run is finished, its export and evaluation
@@ -17,9 +17,12 @@ export MUJOCO_GL=egl
 XGX=.venv/bin/xgx
 OUT=results/objectnav
 SEG=results/objectnav/segmenter_rednet_lite_128.pt  # the checkpoint the agents load by default
+# the first segmenter, the default until the agent-view recipe's export replaced it: every
+# result measured with it names this file (the same bytes as SEG at 83370d2 and before)
+SEG_V1=results/objectnav/segmenter_rednet_lite_128_v1.pt
 
-export_seg() {  # training checkpoint -> the slim checkpoint the agents load
-  .venv/bin/python -c 'import sys; from xgx.perception.segmenter import export_model as e; e(*sys.argv[1:])' "$1" "$SEG"
+export_seg() {  # training checkpoint, slim checkpoint the agents load
+  .venv/bin/python -c 'import sys; from xgx.perception.segmenter import export_model as e; e(*sys.argv[1:])' "$1" "$2"
 }
 
 # The first segmenter (generator-v5 houses; re-evaluated on v6). The last-mile comparisons use
@@ -31,30 +34,31 @@ first_train() {
   # continues an interrupted run from its latest.pt
   $XGX segmenter train --frames.houses 100 --frames.frames-per-house 40 --optim.steps 2200 \
     --max-minutes 24 --run-dir "$run"
-  export_seg "$run/latest.pt"
+  export_seg "$run/latest.pt" "$SEG_V1"
 }
 
 first_eval() {
   # 600 frames of validation houses 1000000-1000049 + 200 last-mile episodes of the same houses,
   # each run with ground-truth and with learned semantics (camera 128x128, the training resolution)
-  $XGX segmenter eval --checkpoint "$SEG" \
+  $XGX segmenter eval --checkpoint "$SEG_V1" \
     --lastmile-episodes 200 --lastmile-houses 50 --exploit-rules paper --no-progress \
-    --out results/objectnav/segmenter.json --examples-png results/objectnav/segmenter_examples.png
+    --out results/objectnav/segmenter_v1.json --examples-png results/objectnav/segmenter_v1_examples.png
   # each --out X.json also writes X_lastmile_episodes.jsonl.gz, the last-mile episodes' records:
-  # results/objectnav/segmenter_lastmile_episodes.jsonl.gz here, the ones named in the loops below
+  # results/objectnav/segmenter_v1_lastmile_episodes.jsonl.gz here, the ones named in the loops
+  # below (made as segmenter.json and its companions, renamed when the recipe's took the name)
 }
 
 thresholds() {
   # the same checkpoint and episodes with stricter masks: confidence threshold 0.7 / 0.9, and
   # predicted regions under 32 pixels dropped (the phase switch and the exploit module unchanged)
   for t in 0.7 0.9; do
-    $XGX segmenter eval --checkpoint "$SEG" --threshold $t \
+    $XGX segmenter eval --checkpoint "$SEG_V1" --threshold $t \
       --lastmile-episodes 200 --lastmile-houses 50 --exploit-rules paper --no-progress --examples 0 \
       --out results/objectnav/segmenter_threshold$t.json
     # + results/objectnav/segmenter_threshold${t}_lastmile_episodes.jsonl.gz
   done
   for t in 0.5 0.9; do
-    $XGX segmenter eval --checkpoint "$SEG" --threshold $t \
+    $XGX segmenter eval --checkpoint "$SEG_V1" --threshold $t \
       --min-component-pixels 32 --lastmile-episodes 200 --lastmile-houses 50 --exploit-rules paper --no-progress \
       --examples 0 --out results/objectnav/segmenter_threshold${t}_min32.json
     # + results/objectnav/segmenter_threshold${t}_min32_lastmile_episodes.jsonl.gz
@@ -106,7 +110,7 @@ open(sys.argv[2], "a").write(json.dumps(line) + "\n")' "$REC/train.json" "$REC/s
 }
 
 recipe_eval() {
-  export_seg "$REC/latest.pt"
+  export_seg "$REC/latest.pt" "$SEG"
   # the run's own 2,000 validation frames; calibration (15 bins), 300 timed single frames; the
   # last-mile comparison as the first segmenter's (200 episodes, paper rules, 128x128)
   $XGX segmenter eval --checkpoint "$SEG" --frames-from-checkpoint \
