@@ -10,7 +10,8 @@
 #   benchmarks/segmenter.sh operating-point  # choose SEG's operating point on whole episodes of
 #                                        # training houses and record it in SEG (issue 18 item 3)
 #   benchmarks/segmenter.sh lastmile     # the last mile with ground-truth vs SEG's masks: 500 val
-#                                        # starts, the exploit module's defaults (~5 min each)
+#                                        # starts, the exploit module's defaults, then each
+#                                        # goal_erode_px 0-3 (~1 min each with 2 jobs)
 # CPU only, one torch thread unless THREADS says more; check `uptime` first: the machine is shared.
 set -euo pipefail
 export MUJOCO_GL=egl
@@ -121,7 +122,8 @@ recipe_eval() {
 }
 
 # The operating point of $SEG (issue 18 item 3; benchmarks/segmenter_operating_point.py, whose
-# docstring has the grid, the criterion and why houses 900000-900049): 18 points, each an
+# docstring has the grid, the criterion and why houses 900000-900049): 18 points, then the
+# best of them with the mask eroded by 1, 2 and 3 pixels (goal_erode_px), each an
 # `xgx eval --agent policy` of results/objectnav/xgx_cpu.pt with the exploit module and the
 # segmenter on 100 whole episodes (made on first use: data/objectnav/train_oppoint_g6_50x2.json.gz),
 # resumed point by point under runs/segmenter_operating_point/. The chosen point is recorded in
@@ -147,6 +149,15 @@ lastmile() {
     >results/objectnav/segmenter_lastmile/ground_truth.json
   $XGX eval --agent exploit_lastmile_learned --agent-option checkpoint="$SEG" "${common[@]}" \
     --out-dir runs/eval/segmenter_lastmile_learned >results/objectnav/segmenter_lastmile/learned.json
+  # the mask's erosion (goal_erode_px, part of the operating point) on both, every other
+  # setting as above: what it buys on these starts
+  for e in 0 1 2 3; do
+    $XGX eval --agent exploit_lastmile_learned --agent-option checkpoint="$SEG" goal_erode_px=$e \
+      "${common[@]}" --out-dir runs/eval/segmenter_lastmile_learned_erode$e \
+      >results/objectnav/segmenter_lastmile/learned_erode$e.json
+    $XGX eval --agent exploit_lastmile --agent-option goal_erode_px=$e "${common[@]}" \
+      --out-dir runs/eval/segmenter_lastmile_gt_erode$e >results/objectnav/segmenter_lastmile/ground_truth_erode$e.json
+  done
 }
 
 case "${1:-first}" in

@@ -1,8 +1,9 @@
 """Choose the learned segmenter's operating point on whole episodes in training houses (issue 18).
 
 The operating point is what an agent runs the segmenter with: the labels' `threshold` and
-`min_component_pixels` (`xgx.perception.segmenter.LearnedSegmenter`) and the goal evidence's
-`goal_evidence`, `confirm_frames` and `confirm_probability` (`xgx.exploit.evidence`). The
+`min_component_pixels` (`xgx.perception.segmenter.LearnedSegmenter`), the goal evidence's
+`goal_evidence`, `confirm_frames` and `confirm_probability` (`xgx.exploit.evidence`) and the
+exploit module's `goal_erode_px` (goal pixels at least this far inside the mask). The
 thresholds measured so far (`benchmarks/segmenter.sh thresholds`) came from last-mile starts,
 which face the goal from 1.2-2.5 m: they never show what costs most in whole episodes, a false
 goal far from the real one that fires the switch. Here every point of `grid()` runs the shipped
@@ -25,7 +26,12 @@ Grid (18 points, `grid()`, today's defaults first): with the goal evidence, `con
 `threshold` 0.5, 0.7, 0.9 x `min_component_pixels` 0, 32 (the evidence's settings at their
 defaults). The labels' two settings matter only without the evidence: with it the agent reads
 the goal probability, not the labels (`CompositeAgent.confirmed_goal_mask`), so crossing all
-four would run the same agent four times over.
+four would run the same agent four times over. All 18 at `goal_erode_px` 0 (the module's
+default); then the best of them (`choose`) again at `GOAL_ERODE_PX` 1, 2 and 3: 21 points. The
+erosion acts on another failure than the evidence: a learned mask's outline on the floor or
+wall around the goal pulls the goal's box towards the agent and its STOP short of the success
+radius (`exploit_stopped_out_of_range`, most of the learned rows' failures at 0), while the
+evidence settings act on false goals. So it is swept at the evidence's best, not crossed with it.
 
 Each point is one `xgx eval` (a subprocess, `--jobs` workers, every setting given explicitly,
 so a checkpoint's recorded point never enters) in its own folder under `--runs`, resumed with
@@ -47,7 +53,7 @@ import shlex
 import subprocess
 import sys
 import time
-from collections.abc import Callable, Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -73,6 +79,8 @@ CONFIRM_FRAMES = (1, 2, 3, 4)
 CONFIRM_PROBABILITIES = (0.8, 0.9, 0.97)
 THRESHOLDS = (0.5, 0.7, 0.9)
 MIN_COMPONENT_PIXELS = (0, 32)
+GOAL_ERODE_PX = (0, 1, 2, 3)
+"""`goal_erode_px` of the second stage (the grid's own is the first, 0)"""
 
 XGX = str(Path(sys.executable).with_name("xgx"))
 
@@ -89,13 +97,15 @@ class Point:
     goal_evidence: bool
     confirm_frames: int
     confirm_probability: float
+    goal_erode_px: int
 
     @property
     def name(self) -> str:
         """Its folder under `--runs`."""
+        erode = f"_erode{self.goal_erode_px}" if self.goal_erode_px else ""
         if self.goal_evidence:
-            return f"evidence_f{self.confirm_frames}_p{self.confirm_probability:g}"
-        return f"labels_t{self.threshold:g}_min{self.min_component_pixels}"
+            return f"evidence_f{self.confirm_frames}_p{self.confirm_probability:g}{erode}"
+        return f"labels_t{self.threshold:g}_min{self.min_component_pixels}{erode}"
 
     def settings(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
@@ -109,9 +119,10 @@ class Point:
 
 
 def today() -> Point:
-    """The settings of a checkpoint without an operating point (`LABEL_DEFAULTS` and the goal
-    evidence's defaults)."""
+    """The settings of a checkpoint without an operating point (`LABEL_DEFAULTS`, the goal
+    evidence's and the exploit module's defaults)."""
     from xgx.exploit.evidence import EvidenceConfig
+    from xgx.exploit.module import ExploitConfig
     from xgx.perception.segmenter import LABEL_DEFAULTS
 
     evidence = EvidenceConfig()
@@ -121,11 +132,12 @@ def today() -> Point:
         evidence.goal_evidence,
         evidence.confirm_frames,
         evidence.confirm_probability,
+        ExploitConfig().goal_erode_px,
     )
 
 
 def grid() -> list[Point]:
-    """The swept points (module docstring), today's defaults first."""
+    """The first stage's points (module docstring), today's defaults first."""
     base = today()
     evidence = [
         dataclasses.replace(base, goal_evidence=True, confirm_frames=f, confirm_probability=p)
@@ -256,23 +268,18 @@ def sweep(
     command: str,
     runner: Runner = xgx_eval,
     results: str = OUT,
+    erosions: Sequence[int] = GOAL_ERODE_PX,
 ) -> dict[str, Any]:
-    """Evaluate every point, choose one: the content of `OUT`. `chosen_on`: the episodes'
-    facts (`dataset_facts`); each evaluation must have run all of them."""
-    rows = []
-    for point in points:
-        t0 = time.perf_counter()
-        row = evaluate_point(point, setup, runner)
-        if row["episodes"] != chosen_on["episodes"]:
-            raise RuntimeError(
-                f"{point.name}: {row['episodes']} episodes evaluated, {chosen_on['episodes']} asked"
-            )
-        rows.append(row)
-        print(
-            f"{point.name}: success {row['success']:.3f}, SPL {row['spl']:.3f}, "
-            f"{row['stopped_at_wrong_object']} wrong-object stops ({time.perf_counter() - t0:.0f} s)",
-            file=sys.stderr,
-        )
+    """Evaluate every point, then the best of them at each of `erosions` (`goal_erode_px`)
+    that it does not have, and choose one of all: the content of `OUT`. `chosen_on`: the
+    episodes' facts (`dataset_facts`); each evaluation must have run all of them."""
+    points = list(points)
+    rows = [evaluate_logged(point, setup, chosen_on, runner) for point in points]
+    best = points[rows.index(choose(rows))]
+    second = [
+        dataclasses.replace(best, goal_erode_px=e) for e in erosions if e != best.goal_erode_px
+    ]
+    rows += [evaluate_logged(point, setup, chosen_on, runner) for point in second]
     chosen = choose(rows)
     return {
         "command": command,
@@ -289,11 +296,30 @@ def sweep(
                 "min_component_pixels": list(MIN_COMPONENT_PIXELS),
             },
             "default": today().name,
+            "then_at_the_best": {"point": best.name, "goal_erode_px": list(erosions)},
         },
         "points": rows,
         "chosen": chosen["name"],
         "operating_point": operating_point(chosen, chosen_on, command, results),
     }
+
+
+def evaluate_logged(
+    point: Point, setup: Setup, chosen_on: Mapping[str, Any], runner: Runner
+) -> dict[str, Any]:
+    """`evaluate_point`, checked to have run every episode of `chosen_on`, and logged."""
+    t0 = time.perf_counter()
+    row = evaluate_point(point, setup, runner)
+    if row["episodes"] != chosen_on["episodes"]:
+        raise RuntimeError(
+            f"{point.name}: {row['episodes']} episodes evaluated, {chosen_on['episodes']} asked"
+        )
+    print(
+        f"{point.name}: success {row['success']:.3f}, SPL {row['spl']:.3f}, "
+        f"{row['stopped_at_wrong_object']} wrong-object stops ({time.perf_counter() - t0:.0f} s)",
+        file=sys.stderr,
+    )
+    return row
 
 
 def dataset_command(path: str = DATASET) -> list[str]:

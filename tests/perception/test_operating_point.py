@@ -38,6 +38,7 @@ POINT = {
     "goal_evidence": False,
     "confirm_frames": 3,
     "confirm_probability": 0.95,
+    "goal_erode_px": 2,
     "chosen_on": {"dataset": "data/x.json.gz", "dataset_sha256": "ab" * 32, "episodes": 4},
     "criterion": "success, then SPL",
     "command": "python benchmarks/segmenter_operating_point.py",
@@ -131,6 +132,7 @@ def test_without_an_operating_point_the_agent_runs_as_before(
         "goal_evidence": evidence.goal_evidence,
         "confirm_frames": evidence.confirm_frames,
         "confirm_probability": evidence.confirm_probability,
+        "goal_erode_px": 0,
         "from": dict.fromkeys(OPERATING_POINT_SETTINGS, "default"),
     }
     # the ground truth: no operating point to speak of
@@ -164,6 +166,7 @@ def test_the_agent_takes_the_recorded_point_and_an_option_wins(
         "goal_evidence": "option",
         "confirm_frames": "option",
         "confirm_probability": "checkpoint",
+        "goal_erode_px": "checkpoint",
     }
     # 'none' is the default too: the checkpoint's
     none: Any = make_agent(
@@ -178,7 +181,8 @@ def test_the_last_mile_agent_takes_the_recorded_point_too(seg: Path, robot: Robo
     assert make_agent("exploit_lastmile_learned", robot, checkpoint=str(seg)).operating_point == {
         "threshold": 0.5,
         "min_component_pixels": 0,
-        **{k: getattr(EvidenceConfig(), k) for k in OPERATING_POINT_SETTINGS[2:]},
+        **{k: getattr(EvidenceConfig(), k) for k in OPERATING_POINT_SETTINGS[2:5]},
+        "goal_erode_px": 0,
         "from": dict.fromkeys(OPERATING_POINT_SETTINGS, "default"),
     }
     write_operating_point(seg, POINT)
@@ -235,8 +239,9 @@ def test_the_grid_starts_at_todays_defaults_and_runs_no_agent_twice() -> None:
     assert tuple(f.name for f in dataclasses.fields(sweep.Point)) == OPERATING_POINT_SETTINGS
     evidence = EvidenceConfig()
     assert points[0] == sweep.Point(
-        0.5, 0, True, evidence.confirm_frames, evidence.confirm_probability
+        0.5, 0, True, evidence.confirm_frames, evidence.confirm_probability, 0
     )
+    assert {p.goal_erode_px for p in points} == {0}  # the first stage: the module's default
     assert 12 <= len(points) <= 24 and len(points) == 18
     assert len({p.name for p in points}) == len(points)
 
@@ -250,16 +255,16 @@ def test_the_grid_starts_at_todays_defaults_and_runs_no_agent_twice() -> None:
 
 def test_each_point_gives_every_setting_explicitly() -> None:
     setup = sweep.Setup(segmenter="s.pt", policy="p.pt", dataset="d.json.gz", jobs=2)
-    point = sweep.Point(0.7, 32, False, 2, 0.9)
+    point = sweep.Point(0.7, 32, False, 2, 0.9, 1)
     argv = sweep.eval_argv(point, setup)
     options = argv[argv.index("--agent-option") + 1 : argv.index("--dataset")]
     assert options == [
         "checkpoint=p.pt", "exploit=true", "segmenter=s.pt", "threshold=0.7",
         "min_component_pixels=32", "goal_evidence=false", "confirm_frames=2",
-        "confirm_probability=0.9",
+        "confirm_probability=0.9", "goal_erode_px=1",
     ]  # fmt: skip
     assert {"--resume", "--no-progress"} <= set(argv)
-    assert argv[argv.index("--out-dir") + 1] == f"{sweep.RUNS}/labels_t0.7_min32"
+    assert argv[argv.index("--out-dir") + 1] == f"{sweep.RUNS}/labels_t0.7_min32_erode1"
     assert argv[argv.index("--jobs") + 1] == "2" and "--episodes" not in argv
 
 
@@ -291,7 +296,8 @@ def test_the_sweep_chooses_success_then_spl_and_breaks_ties(seg: Path) -> None:
     def run(values: list[tuple[float, float, int]]) -> dict[str, Any]:
         table = {n: fake_summary(*v) for n, v in zip(names, values, strict=True)}
         calls: list[list[str]] = []
-        out = sweep.sweep(points, sweep.Setup(), chosen_on, "cmd", fake_runner(table, calls))
+        runner = fake_runner(table, calls)
+        out = sweep.sweep(points, sweep.Setup(), chosen_on, "cmd", runner, erosions=())
         assert len(calls) == len(points)
         return out
 
@@ -328,7 +334,62 @@ def test_the_sweep_chooses_success_then_spl_and_breaks_ties(seg: Path) -> None:
     # an evaluation that ran fewer episodes than asked stops the sweep
     short = {n: fake_summary(0.5, 0.5, 0, n=99) for n in names}
     with pytest.raises(RuntimeError, match="99 episodes evaluated, 100 asked"):
-        sweep.sweep(points, sweep.Setup(), chosen_on, "cmd", fake_runner(short, []))
+        sweep.sweep(points, sweep.Setup(), chosen_on, "cmd", fake_runner(short, []), erosions=())
+
+
+def test_the_second_stage_erodes_the_first_stages_best(seg: Path) -> None:
+    """The best point of the grid again at each other `goal_erode_px`; the choice is over all
+    points, an exact tie kept by the earlier one (the first stage's)."""
+    points = sweep.grid()[:3]
+    chosen_on = {"dataset": "d.json.gz", "dataset_sha256": "0" * 64, "episodes": 100}
+    best = points[1]
+    eroded = [dataclasses.replace(best, goal_erode_px=e) for e in (1, 2, 3)]
+    names = [p.name for p in [*points, *eroded]]
+    assert names[3:] == [f"{best.name}_erode{e}" for e in (1, 2, 3)]
+
+    def run(values: list[tuple[float, float, int]]) -> tuple[dict[str, Any], list[str]]:
+        table = {n: fake_summary(*v) for n, v in zip(names, values, strict=True)}
+        calls: list[list[str]] = []
+        out = sweep.sweep(points, sweep.Setup(), chosen_on, "cmd", fake_runner(table, calls))
+        return out, [Path(c[c.index("--out-dir") + 1]).name for c in calls]
+
+    first = [(0.7, 0.4, 3), (0.8, 0.4, 3), (0.6, 0.5, 0)]
+    report, ran = run([*first, (0.85, 0.45, 3), (0.9, 0.4, 1), (0.9, 0.4, 1)])
+    assert ran == names  # the grid, then only its best eroded
+    assert report["chosen"] == names[4]  # erosion 2; 3 ties with it and comes later
+    assert report["grid"]["then_at_the_best"] == {"point": best.name, "goal_erode_px": [0, 1, 2, 3]}
+    point = report["operating_point"]
+    assert point["goal_erode_px"] == 2 and point["confirm_frames"] == best.confirm_frames
+    write_operating_point(seg, point)
+    assert read_operating_point(seg) == point
+    # no erosion better than none: the first stage's best is kept
+    report, _ = run([*first, (0.8, 0.4, 3), (0.7, 0.4, 3), (0.5, 0.4, 3)])
+    assert report["chosen"] == best.name and report["operating_point"]["goal_erode_px"] == 0
+
+
+def test_the_agent_erodes_the_mask_as_its_point_says(
+    seg: Path, robot: RobotSpec, policy: Any
+) -> None:
+    """`goal_erode_px` from the recorded point (an option wins); a point recorded before the
+    setting existed reads as 0, what ran then; ground truth keeps the module's default."""
+    write_operating_point(seg, POINT)
+    agent: Any = make_agent("policy", robot, policy=policy, exploit=True, segmenter=str(seg))
+    assert agent.exploit.cfg.goal_erode_px == 2 and agent.operating_point["goal_erode_px"] == 2
+    given: Any = make_agent(
+        "policy", robot, policy=policy, exploit=True, segmenter=str(seg), goal_erode_px="0"
+    )
+    assert given.exploit.cfg.goal_erode_px == 0
+    assert given.operating_point["from"]["goal_erode_px"] == "option"
+    lastmile: Any = make_agent("exploit_lastmile_learned", robot, checkpoint=str(seg))
+    assert lastmile.exploit.cfg.goal_erode_px == 2
+    gt: Any = make_agent("policy", robot, policy=policy, exploit=True)
+    assert gt.exploit.cfg.goal_erode_px == 0
+    state = torch.load(seg, map_location="cpu", weights_only=False)
+    older = {k: v for k, v in POINT.items() if k != "goal_erode_px"}
+    torch.save({**state, "operating_point": older}, seg)
+    assert read_operating_point(seg) == {**older, "goal_erode_px": 0}
+    with pytest.raises(ValueError, match="goal_erode_px must be >= 0"):
+        write_operating_point(seg, {**POINT, "goal_erode_px": -1})
 
 
 def test_the_episodes_are_held_out() -> None:

@@ -380,8 +380,8 @@ def exploit_lastmile_learned(
     option of `exploit_lastmile`. With goal evidence (the default) the learned segmenter's
     per-pixel probabilities feed the evidence; `threshold` and `min_component_pixels` shape its
     labels, which the switch reads only with `goal_evidence=false`. The operating point
-    (those two, `goal_evidence`, `confirm_frames`, `confirm_probability`) is the one the
-    checkpoint records unless an option gives a setting, as for `--agent policy`
+    (those two, `goal_evidence`, `confirm_frames`, `confirm_probability`, `goal_erode_px`) is
+    the one the checkpoint records unless an option gives a setting, as for `--agent policy`
     (`xgx.agents.policy_agent.effective_operating_point`); the agent's `operating_point` says
     what it runs with."""
     from xgx.agents.policy_agent import EVIDENCE_SETTINGS, effective_operating_point
@@ -390,7 +390,7 @@ def exploit_lastmile_learned(
     if (checkpoint is None) == (segmenter is None):
         raise ValueError("exploit_lastmile_learned: give exactly one of checkpoint= or segmenter=")
     spec = checkpoint if checkpoint is not None else str(segmenter)
-    given = {k: options.pop(k, None) for k in EVIDENCE_SETTINGS}
+    given = {k: options.pop(k, None) for k in (*EVIDENCE_SETTINGS, "goal_erode_px")}
     given = typed_options(
         {k: v for k, v in given.items() if v is not None},
         lastmile_option_types(),
@@ -401,6 +401,7 @@ def exploit_lastmile_learned(
         goal_source,
         {"threshold": threshold, "min_component_pixels": min_component_pixels, **given},
     )
-    agent = exploit_lastmile(env, **options, **{k: point[k] for k in EVIDENCE_SETTINGS})
+    module = {k: point[k] for k in (*EVIDENCE_SETTINGS, "goal_erode_px")}
+    agent = exploit_lastmile(env, **options, **module)
     agent.operating_point = point
     return with_segmenter(agent, goal_source)

@@ -27,7 +27,7 @@ from xgx.agents.composite import CompositeAgent, camera_of, task_of, tilt_of
 from xgx.exploit.evidence import EvidenceConfig
 from xgx.exploit.handover import HandoverPreset, module_fields
 from xgx.exploit.handover import handover as handover_configs
-from xgx.exploit.module import ExploitRules
+from xgx.exploit.module import ExploitConfig, ExploitRules
 from xgx.perception.interface import Segmenter
 from xgx.policy.actor_critic import RecurrentActorCritic
 from xgx.policy.objectnav_net import PolicyConfig, build_objectnav_policy
@@ -240,9 +240,10 @@ def policy_agent(
     labels), its operating point (`xgx.perception.segmenter`): `threshold` and
     `min_component_pixels` (the labels, as `xgx segmenter eval`), `goal_evidence` (false: act on
     each frame's segmenter pixels as they come, `xgx.exploit.evidence`), `confirm_frames` and
-    `confirm_probability` (the goal evidence's); each None by default: the one the segmenter's
-    checkpoint records, else threshold 0.5, no region filter and `EvidenceConfig`'s defaults
-    (always those for a `module:factory` segmenter, which has no checkpoint); a value given
+    `confirm_probability` (the goal evidence's) and `goal_erode_px` (below); each None by
+    default: the one the segmenter's checkpoint records, else threshold 0.5, no region filter,
+    `EvidenceConfig`'s and `ExploitConfig`'s defaults (always those for a `module:factory`
+    segmenter, which has no checkpoint); a value given
     always wins, and the agent's `operating_point` says what it runs with and where each
     setting came from (`effective_operating_point`; None without a segmenter), `exploit_rules`
     ('default', 'paper' or 'clear_line': `xgx.exploit.module.exploit_config`), `device` (where
@@ -251,7 +252,7 @@ def policy_agent(
     z-depth, or 'frontier', the frontier expert's on its range, 5 m, with the expert's larger
     map; default: the one the checkpoint was trained with, `checkpoint_handover`),
     `goal_erode_px` and `axes_chord_samples` (the exploit module's, `ExploitConfig`; None: the
-    rules')."""
+    rules', or with a learned segmenter for `goal_erode_px` its operating point's)."""
     if explorer_stop is False:
         if stop_owner not in (None, "exploit"):
             raise ValueError(f"explorer_stop=false contradicts stop_owner={stop_owner}")
@@ -290,6 +291,7 @@ def policy_agent(
         "goal_evidence": goal_evidence,
         "confirm_frames": confirm_frames,
         "confirm_probability": confirm_probability,
+        "goal_erode_px": goal_erode_px,
     }
     evidence: dict[str, Any] = {k: given[k] for k in EVIDENCE_SETTINGS if given[k] is not None}
     goal_source, point = None, None
@@ -299,6 +301,7 @@ def policy_agent(
         goal_source = load_segmenter(segmenter, threshold, min_component_pixels)
         point = effective_operating_point(goal_source, given)
         evidence = {k: point[k] for k in EVIDENCE_SETTINGS}
+        goal_erode_px = point["goal_erode_px"]
     if handover is None:
         handover = "xgx" if checkpoint is None else checkpoint_handover(checkpoint)
     fields = module_fields(goal_erode_px=goal_erode_px, axes_chord_samples=axes_chord_samples)
@@ -335,7 +338,11 @@ def effective_operating_point(segmenter: Segmenter, given: Mapping[str, Any]) ->
 
     recorded = segmenter.operating_point if isinstance(segmenter, LearnedSegmenter) else None
     evidence = EvidenceConfig()
-    defaults = {**LABEL_DEFAULTS, **{k: getattr(evidence, k) for k in EVIDENCE_SETTINGS}}
+    defaults = {
+        **LABEL_DEFAULTS,
+        **{k: getattr(evidence, k) for k in EVIDENCE_SETTINGS},
+        "goal_erode_px": ExploitConfig().goal_erode_px,
+    }
     values: dict[str, Any] = {}
     sources: dict[str, str] = {}
     for key in OPERATING_POINT_SETTINGS:

@@ -10,12 +10,13 @@ here (`LearnedSegmenter`), or an external detector (`xgx.perception.external`).
 
 Operating point: a learned segmenter's checkpoint may record the settings an agent runs it with
 (`operating_point`: the labels' `threshold` and `min_component_pixels`, the goal evidence's
-`goal_evidence`, `confirm_frames` and `confirm_probability`, and where they were chosen:
+`goal_evidence`, `confirm_frames` and `confirm_probability`, the exploit module's
+`goal_erode_px` (how far inside the mask goal pixels must lie), and where they were chosen:
 `chosen_on`, `criterion`, `command`, the measured `success` and `spl`), written into the file
 by `write_operating_point` (the weights untouched) and read by `read_operating_point`; chosen
 by `benchmarks/segmenter_operating_point.py`. A setting given explicitly always wins
 (`operating_setting`); a checkpoint without one runs as before any was recorded: threshold 0.5,
-no region filter (`LABEL_DEFAULTS`), the goal evidence's own defaults.
+no region filter (`LABEL_DEFAULTS`), the goal evidence's and the exploit module's own defaults.
 """
 
 from __future__ import annotations
@@ -46,9 +47,15 @@ OPERATING_POINT_SETTINGS = (
     "goal_evidence",
     "confirm_frames",
     "confirm_probability",
+    "goal_erode_px",
 )
-"""the settings an operating point fixes: the labels' (`LearnedSegmenter`) and the goal
-evidence's (`xgx.exploit.evidence.EvidenceConfig`, fields of the same names)"""
+"""the settings an operating point fixes: the labels' (`LearnedSegmenter`), the goal evidence's
+(`xgx.exploit.evidence.EvidenceConfig`, fields of the same names) and the exploit module's
+`goal_erode_px` (`xgx.exploit.module.ExploitConfig`: a learned mask's outline may lie on the
+background, which pulls the goal's box towards the agent and its STOP short)"""
+
+ERODE_BEFORE_RECORDED = 0
+"""`goal_erode_px` of a point recorded before the setting was part of it (what ran then)"""
 
 OPERATING_POINT_PROVENANCE = ("chosen_on", "criterion", "command", "success", "spl")
 """what every recorded operating point says about where it comes from"""
@@ -248,6 +255,8 @@ def check_operating_point(
         problems.append("threshold must lie in [0, 1]")
     if number("min_component_pixels", int) < 0:
         problems.append("min_component_pixels must be >= 0")
+    if number("goal_erode_px", int) < 0:
+        problems.append("goal_erode_px must be >= 0")
     if number("confirm_frames", int) < 1:
         problems.append("confirm_frames must be >= 1")
     if not 0.0 < number("confirm_probability", float) < 1.0:
@@ -268,6 +277,8 @@ def recorded_operating_point(ckpt: Mapping[str, Any], path: str | Path) -> dict[
         return None
     if not isinstance(point, Mapping):
         raise CheckpointError(f"checkpoint {path}: operating_point is a {type(point).__name__}")
+    if "goal_erode_px" not in point:  # recorded before the setting was part of a point
+        point = {**point, "goal_erode_px": ERODE_BEFORE_RECORDED}
     try:
         return check_operating_point(point, f"checkpoint {path}: operating point")
     except ValueError as exc:
