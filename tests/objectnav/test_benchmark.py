@@ -319,13 +319,13 @@ def test_main_rows_take_the_default_rules_and_earlier_rows_the_papers() -> None:
     assert by_key["scale_a"].exploit_rules is None
     # the main rows run the segmenter as the agent does by default (goal evidence, the
     # checkpoint's operating point); the earlier rows as they were measured, before goal
-    # evidence existed: each frame's strictest masks
+    # evidence existed: each frame's strictest masks, of the first segmenter
     assert by_key["scale_c_seg"].agent_args[-2:] == (
         "exploit_rules=clear_line",
         f"segmenter={stages.SEGMENTER}",
     )
     assert by_key["xgx_seg"].agent_args[-4:] == (
-        f"segmenter={stages.SEGMENTER}",
+        f"segmenter={stages.SEGMENTER_V1}",
         "threshold=0.9",
         "min_component_pixels=32",
         "goal_evidence=false",

@@ -27,7 +27,8 @@ Two row sets (all see 128x128 RGB-D; the policies are the cpu preset, 64x64 inpu
   IL -> RL with PPO without the exploit module, (b) the same with it, (c) XGX with STOP owned by
   the exploit module, (c') XGX as the paper has it (the explorer may STOP, the executed teacher
   ratio); (b) and (c) also with the learned segmenter
-  (`results/objectnav/segmenter_rednet_lite_128.pt`). The scaled runs are trained in pieces by
+  (`results/objectnav/segmenter_rednet_lite_128.pt`, at the operating point it records; a row
+  made with another segmenter file is made again). The scaled runs are trained in pieces by
   `benchmarks/stop_owner.sh scale NAME MINUTES`; a row of one is evaluated and reported only
   once its committed `train.json` says `finished: true`, else listed as missing with the frames
   done. RL from scratch and IL alone (no exploit module, so no rules) are the earlier rows';
@@ -38,7 +39,8 @@ Two row sets (all see 128x128 RGB-D; the policies are the cpu preset, 64x64 inpu
   of the IL policy, PIRLNav analogue); frontier (the classical frontier-exploration expert,
   privileged map of free space seen so far); IL and IL -> RL + decomposition (the exploit module
   at inference); XGX (fine-tuned with guidance, the exploit module at inference); the last two
-  with the learned segmenter and with ground-truth semantics.
+  with the learned segmenter (the first one, `segmenter_rednet_lite_128_v1.pt`, as they were
+  measured) and with ground-truth semantics.
 """
 
 from __future__ import annotations

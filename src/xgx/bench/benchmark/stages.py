@@ -32,6 +32,9 @@ IL_CKPT = f"{IL_RUN}/latest.pt"
 IL_SUMMARY_RECORDED = "results/objectnav/il/all_demos/il_summary.json"
 """the IL run's summary as committed by benchmarks/il.sh (`xgx il` output of the same run)"""
 SEGMENTER = "results/objectnav/segmenter_rednet_lite_128.pt"
+"""the learned segmenter of the main rows: the agents' default"""
+SEGMENTER_V1 = "results/objectnav/segmenter_rednet_lite_128_v1.pt"
+"""the first segmenter, the earlier rows': a record of then, kept as measured"""
 FINETUNE = Path("results/objectnav/finetune")
 SCRATCH_RUN, PPO_RUN, XGX_RUN = (f"runs/train/{k}" for k in ("scratch", "ppo", "xgx"))
 STOP_OWNER = "results/objectnav/stop_owner"
@@ -410,7 +413,7 @@ def methods() -> list[Method]:
         Method(
             "il_rl_decomp_seg",
             "IL -> RL + decomposition, earlier 384k run, paper's rules",
-            _policy(ppo, True, SEGMENTER),
+            _policy(ppo, True, SEGMENTER_V1),
             f"{bench}/eval_il_rl_decomp_seg.json",
             "runs/eval/bench_il_rl_decomp_seg",
             il_ppo,
@@ -427,7 +430,7 @@ def methods() -> list[Method]:
         Method(
             "xgx_seg",
             "XGX (decomposition + guidance), earlier 384k run, paper's rules",
-            _policy(xgx, True, SEGMENTER),
+            _policy(xgx, True, SEGMENTER_V1),
             f"{bench}/eval_xgx_seg.json",
             "runs/eval/bench_xgx_seg",
             il_xgx,
