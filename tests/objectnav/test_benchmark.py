@@ -411,8 +411,9 @@ def test_a_learned_segmenter_row_of_another_segmenter_is_made_again(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     """A re-exported segmenter keeps its path: a learned-segmenter row whose result records
-    another segmenter hash, or none (made before the record), is evaluated again; one with
-    today's hash is current. Rows with ground truth do not look at it."""
+    another segmenter hash is evaluated again; one with today's hash is current, and so is one
+    made before the record (as a row without a checkpoint hash). Rows with ground truth do not
+    look at it."""
     monkeypatch.chdir(tmp_path)
     _finished("xgx_exploit_behaviour_s0")
     Path(stages.SEGMENTER).parent.mkdir(parents=True, exist_ok=True)
@@ -424,11 +425,12 @@ def test_a_learned_segmenter_row_of_another_segmenter_is_made_again(
     Path(gt.result).parent.mkdir(parents=True, exist_ok=True)
     Path(gt.result).write_text(json.dumps(base))
     assert stages.result_problem(gt) is None
-    for recorded in ({}, {"segmenter_sha256": "0" * 64}):
-        Path(seg.result).parent.mkdir(parents=True, exist_ok=True)
-        Path(seg.result).write_text(json.dumps({**base, **recorded}))
-        problem = stages.result_problem(seg)
-        assert problem is not None and "segmenter_sha256" in problem
+    Path(seg.result).parent.mkdir(parents=True, exist_ok=True)
+    Path(seg.result).write_text(json.dumps(base))
+    assert stages.result_problem(seg) is None  # made before the record
+    Path(seg.result).write_text(json.dumps({**base, "segmenter_sha256": "0" * 64}))
+    problem = stages.result_problem(seg)
+    assert problem is not None and "segmenter_sha256" in problem
     calls = _record_calls(monkeypatch)
     cfg = stages.BenchmarkConfig(only=["scale_c", "scale_c_seg"], jobs=2, progress=False)
     stages.run_all(cfg)

@@ -284,7 +284,7 @@ def result_problem(m: Method) -> str | None:
     """Why the row has no result to report, else None: its training is unfinished, its eval
     JSON is missing, or that JSON records other exploit rules, (a row trained outside the
     benchmark) another checkpoint than the row's, or (a learned-segmenter row) another segmenter
-    file than today's, or none (an evaluation older than the record)."""
+    file than today's."""
     why = unfinished(m)
     if why is not None:
         return why
@@ -300,10 +300,11 @@ def result_problem(m: Method) -> str | None:
             return f"no checkpoint {ckpt}"
         if s["checkpoint_sha256"] != file_sha256(ckpt):
             return f"{m.result} is of another checkpoint than {ckpt} (an earlier piece)"
-    seg = m.option("segmenter")
+    seg, recorded = m.option("segmenter"), s.get("segmenter_sha256")
     learned = seg is not None and seg.endswith(".pt") and Path(seg).exists()
-    # a re-exported segmenter keeps its path: only the hash tells the rows apart
-    if learned and s.get("segmenter_sha256") != file_sha256(str(seg)):
+    # a re-exported segmenter keeps its path: only the hash tells the rows apart (an evaluation
+    # older than the record passes, as one without a checkpoint hash does)
+    if learned and recorded is not None and recorded != file_sha256(str(seg)):
         return f"{m.result} is not of today's {seg} (segmenter_sha256)"
     return None
 
