@@ -6,6 +6,7 @@
 #                                        # the run is finished, its export and evaluation
 #                                        # (THREADS=2: the piece's torch threads, default 1)
 #   benchmarks/segmenter.sh recipe-eval  # (again) the export and evaluation of the finished run
+#   benchmarks/segmenter.sh long MINUTES # the recipe's longer schedule, a piece per call
 #   benchmarks/segmenter.sh speed        # per-frame inference time of both networks, one core
 #   benchmarks/segmenter.sh operating-point  # choose SEG's operating point on whole episodes of
 #                                        # training houses and record it in SEG (issue 18 item 3)
@@ -84,29 +85,48 @@ thresholds() {
 REC=results/objectnav/segmenter_agent_views
 RUN=runs/segmenter/agent_views_128
 
-recipe() {  # minutes
-  mkdir -p "$REC"
-  local start=(--config configs/segmenter_agent_views.yaml --run-dir "$RUN")
-  if [ -f "$RUN/latest.pt" ]; then
-    start=(--resume "$RUN")
-  elif [ -f "$REC/latest.pt" ]; then
-    start=(--resume "$REC/latest.pt" --run-dir "$RUN")  # a fresh machine: the committed piece
+# One piece of a segmenter training of at most MINUTES, resumed on every call: from the run
+# folder, else (a fresh machine) from the committed piece REC/latest.pt; each piece is copied to
+# REC/latest.pt (one per run, replaced) and logged in REC/sessions.jsonl. Exit status 0 once
+# the run is finished.
+train_piece() {  # config, REC, RUN, minutes
+  local config=$1 rec=$2 run=$3
+  mkdir -p "$rec"
+  local start=(--config "$config" --run-dir "$run")
+  if [ -f "$run/latest.pt" ]; then
+    start=(--resume "$run")
+  elif [ -f "$rec/latest.pt" ]; then
+    start=(--resume "$rec/latest.pt" --run-dir "$run")  # a fresh machine: the committed piece
   fi
   # THREADS: torch threads of this piece (default 1: the machine is usually shared; 2 when
   # nothing else runs on the 2 cores)
-  $XGX segmenter train "${start[@]}" --torch-threads "${THREADS:-1}" --max-minutes "$1" \
-    --no-progress >"$REC/train.json"
-  cp "$RUN/latest.pt" "$REC/latest.pt"
+  $XGX segmenter train "${start[@]}" --torch-threads "${THREADS:-1}" --max-minutes "$4" \
+    --no-progress >"$rec/train.json"
+  cp "$run/latest.pt" "$rec/latest.pt"
   .venv/bin/python -c 'import json, subprocess, sys, time
 s = json.load(open(sys.argv[1]))
 line = {"date": time.strftime("%Y-%m-%dT%H:%M:%S"), "step": s["step"], "finished": s["finished"],
         "train_seconds": s["train_seconds"],
         "commit": subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True).stdout.strip()}
-open(sys.argv[2], "a").write(json.dumps(line) + "\n")' "$REC/train.json" "$REC/sessions.jsonl"
-  if .venv/bin/python -c 'import json, sys; sys.exit(0 if json.load(open(sys.argv[1]))["finished"] else 1)' "$REC/train.json"; then
+open(sys.argv[2], "a").write(json.dumps(line) + "\n")' "$rec/train.json" "$rec/sessions.jsonl"
+  .venv/bin/python -c 'import json, sys; sys.exit(0 if json.load(open(sys.argv[1]))["finished"] else 1)' "$rec/train.json"
+}
+
+recipe() {  # minutes
+  if train_piece configs/segmenter_agent_views.yaml "$REC" "$RUN" "$1"; then
     recipe_eval
   else
     echo "segmenter recipe: not finished ($REC/train.json); run 'benchmarks/segmenter.sh recipe MINUTES' again"
+  fi
+}
+
+# The recipe's longer schedule (configs/segmenter_agent_views_long.yaml: from the recipe's
+# finished weights, houses 0-999, 10,000 more steps), in pieces like `recipe`.
+REC_LONG=results/objectnav/segmenter_agent_views_long
+RUN_LONG=runs/segmenter/agent_views_long_128
+long() {  # minutes
+  if ! train_piece configs/segmenter_agent_views_long.yaml "$REC_LONG" "$RUN_LONG" "$1"; then
+    echo "segmenter long: not finished ($REC_LONG/train.json); run 'benchmarks/segmenter.sh long MINUTES' again"
   fi
 }
 
@@ -164,8 +184,9 @@ case "${1:-first}" in
   first) first_train; first_eval; thresholds ;;
   recipe) recipe "$2" ;;
   recipe-eval) recipe_eval ;;
+  long) long "$2" ;;
   operating-point) operating_point ;;
   lastmile) lastmile ;;
   speed) .venv/bin/python benchmarks/segmenter_speed.py --out "$OUT/segmenter_speed.json" ;;  # -> results/objectnav/segmenter_speed.json
-  *) sed -n 2,14p "$0"; exit 2 ;;
+  *) sed -n 2,15p "$0"; exit 2 ;;
 esac

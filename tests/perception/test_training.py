@@ -169,3 +169,29 @@ def test_conv_stages_are_lighter_and_old_configs_keep_residual_blocks() -> None:
     assert out.shape == (1, 7, 32, 32)
     old = model_config({"model": {"widths": [16, 32], "groups": 8}})
     assert (old.stem, old.depth_stages) == ("block", "block")
+
+
+def test_init_from_starts_from_the_weights_with_a_fresh_schedule(tmp_path: Path) -> None:
+    from dataclasses import replace
+
+    from xgx.train.segmenter import init_weights
+    from xgx.utils.checkpoint import CheckpointError
+    from xgx.utils.hashing import file_sha256
+
+    first = train(tiny_config(3), tiny_frames(), None, tmp_path / "a")
+    source = tmp_path / "a" / "latest.pt"
+    cfg = replace(tiny_config(2), init_from=str(source))
+    second = train(cfg, tiny_frames(), None, tmp_path / "b", resume=False)
+    assert second["step"] == 2  # the step count starts afresh
+    assert second["history"][0]["lr"] == pytest.approx(learning_rate(0, cfg.optim))
+    ckpt = torch.load(tmp_path / "b" / "latest.pt", weights_only=False)
+    assert ckpt["init_from_source"]["sha256"] == file_sha256(source)
+    assert ckpt["init_from_source"]["step"] == 3
+    fresh = RedNetLite(cfg.model)
+    record = init_weights(fresh, str(source), cfg.model)
+    a, b = first["model"].state_dict(), fresh.state_dict()
+    assert all(torch.equal(a[k], b[k]) for k in a) and record["step"] == 3
+    other = replace(tiny_config(1), init_from=str(source))
+    other.model = replace(other.model, widths=(8, 16, 32))
+    with pytest.raises(CheckpointError, match="--init-from .* its network is"):
+        train(other, tiny_frames(), None, tmp_path / "d")

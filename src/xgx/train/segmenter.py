@@ -26,7 +26,9 @@ plain `--resume` with `--run-dir`) continues from that checkpoint with the confi
 (only `max_minutes`, `progress`, `device` and `torch_threads` come from the command line: where
 and on how many cores it runs now), so a run goes on in pieces of at most `--max-minutes` (the
 summary line says `finished` false until the last step).
-SIGINT/SIGTERM save a checkpoint and stop. Frames are cached under `data/segmenter/` keyed by
+`--init-from CKPT` starts a new run from another's weights (a longer schedule or more frames
+after a finished run: configs/segmenter_agent_views_long.yaml), with a fresh optimiser and
+schedule. SIGINT/SIGTERM save a checkpoint and stop. Frames are cached under `data/segmenter/` keyed by
 their config.
 """
 
@@ -54,7 +56,7 @@ from xgx.envs.objectnav.noise import DepthNoise, depth_noise, rgb_noise
 from xgx.perception.labels import NUM_CLASSES, to_class
 from xgx.perception.model import ModelConfig, RedNetLite, num_parameters
 from xgx.perception.scores import evaluate_frames
-from xgx.perception.segmenter import LearnedSegmenter, load_checkpoint
+from xgx.perception.segmenter import LearnedSegmenter, load_checkpoint, model_config
 from xgx.utils.checkpoint import CheckpointError, checkpoint_state, set_rng_state
 from xgx.utils.config import (
     RESUME_LATEST,
@@ -65,6 +67,7 @@ from xgx.utils.config import (
     split_config_flag,
 )
 from xgx.utils.device import Device, resolve_device
+from xgx.utils.hashing import file_sha256
 from xgx.utils.procs import Interrupted, StopFlag, stop_on_signals
 from xgx.utils.runlog import log_row
 from xgx.utils.runs import RunDir
@@ -148,6 +151,11 @@ class TrainConfig:
     with --run-dir"""
     overwrite: bool = False
     """empty an existing --run-dir and start over"""
+    init_from: str | None = None
+    """start from the weights of this segmenter checkpoint (a training one or an export; its
+    network config must equal `model`): a longer schedule or more frames after a finished run.
+    The optimiser, the learning-rate schedule and the step count start afresh; the file's
+    sha256 and step are recorded in every checkpoint (`init_from_source`)"""
     checkpoint_every: int = 250
     """steps between checkpoints"""
     eval_every: int = 250
@@ -297,8 +305,10 @@ def save_checkpoint(
     rng: np.random.Generator,
     weights: torch.Tensor,
     train_seconds: float,
+    source: dict[str, Any] | None = None,
 ) -> Path | None:
-    """`ckpt/ckpt_{step}.pt` and `latest.pt` (written atomically)."""
+    """`ckpt/ckpt_{step}.pt` and `latest.pt` (written atomically); `source`: the
+    `init_weights` record of a run started from another's weights."""
     state = checkpoint_state(
         "xgx-segmenter",
         __version__,
@@ -311,9 +321,28 @@ def save_checkpoint(
         generator_version=GENERATOR_VERSION,
         class_weights=weights,
         train_seconds=train_seconds,
+        **({} if source is None else {"init_from_source": source}),
     )
     state["rng"]["generator"] = rng.bit_generator.state  # the batch sampler's own stream
     return run.save(state, step)
+
+
+def init_weights(model: RedNetLite, path: str, expected: ModelConfig) -> dict[str, Any]:
+    """Load the weights of segmenter checkpoint `path` into `model`; returns what to record
+    (path, sha256, step, train_seconds). `CheckpointError` (one line) if its network differs."""
+    ckpt = load_checkpoint(path)
+    found = model_config(ckpt["config"])
+    if found != expected:
+        raise CheckpointError(
+            f"--init-from {path}: its network is {found}, the config's {expected}"
+        )
+    model.load_state_dict(ckpt["model"])
+    return {
+        "path": str(path),
+        "sha256": file_sha256(path),
+        "step": int(ckpt.get("step", -1)),
+        "train_seconds": float(ckpt.get("train_seconds", float("nan"))),
+    }
 
 
 def restore_rng(saved: dict[str, Any], rng: np.random.Generator) -> None:
@@ -367,6 +396,7 @@ def _train(
     )
     weights = class_weights(frames.semantic, cfg.optim.class_weight_power)
     step, train_seconds = 0, 0.0
+    source: dict[str, Any] | None = None
     path = run.resume_checkpoint()
     if path is not None:
         state = run.load_resume({"model", "optimizer", "step", "config"})
@@ -374,8 +404,11 @@ def _train(
         optimizer.load_state_dict(state["optimizer"])
         step, train_seconds = int(state["step"]), float(state["train_seconds"])
         weights = state["class_weights"]
+        source = state.get("init_from_source")
         restore_rng(state["rng"], rng)
     else:
+        if cfg.init_from is not None:
+            source = init_weights(model, cfg.init_from, cfg.model)
         run.write_config(asdict(cfg))
     writer = run.tensorboard(step if path is not None else None) if cfg.tensorboard else None
     hw = (cfg.frames.height, cfg.frames.width)
@@ -441,6 +474,7 @@ def _train(
                     rng,
                     weights,
                     train_seconds + time.perf_counter() - t_start,
+                    source,
                 )
             if out_of_time:
                 break
