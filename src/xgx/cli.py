@@ -41,6 +41,11 @@ COMMANDS: dict[tuple[str, ...], tuple[str, str, str]] = {
     ("bench", "env"): ("xgx.bench.env", "main", "ObjectNav env and renderer throughput"),
     ("segmenter", "train"): ("xgx.train.segmenter", "main", "train the RGB-D segmenter"),
     ("segmenter", "eval"): ("xgx.eval.segmenter", "main", "segmenter IoU + last-mile effect"),
+    ("segmenter", "calibrate"): (
+        "xgx.train.segmenter_calibration",
+        "main",
+        "fit the segmenter's temperature + class biases on held-out frames",
+    ),
     ("train",): ("xgx.train.rl", "main", "RL fine-tuning on ObjectNav: PPO or XGX, torchrun-ready"),
     ("bench", "train"): ("xgx.bench.train", "main", "xgx train steps/s with 1, 2, ... processes"),
     ("il",): ("xgx.train.il", "main", "behaviour cloning of the explorer from demonstrations"),

@@ -434,6 +434,7 @@ def main(argv: list[str]) -> int:
             "optim": ckpt["config"]["optim"],
             "augment": ckpt["config"].get("augment"),
         },
+        "probability_calibration": ckpt.get("calibration"),
         "threshold": cfg.threshold,
         "min_component_pixels": cfg.min_component_pixels,
         "val_frames": {**asdict(frames_cfg), "num_frames": len(frames)},

@@ -8,6 +8,10 @@ anything else, where `rgb` is uint8 (H, W, 3) and `depth` float32 metres, (H, W,
 labels (`GroundTruthSegmenter`, the paper's upper bound, Table 2 row 4), the RGB-D network trained
 here (`LearnedSegmenter`), or an external detector (`xgx.perception.external`).
 
+Calibration: a learned segmenter's checkpoint may record a temperature and class biases for its
+logits (`xgx.perception.calibration`, fitted by `xgx segmenter calibrate`); every probability
+it gives, labels and goal evidence alike, is then the calibrated one.
+
 Operating point: a learned segmenter's checkpoint may record the settings an agent runs it with
 (`operating_point`: the labels' `threshold` and `min_component_pixels`, the goal evidence's
 `goal_evidence`, `confirm_frames` and `confirm_probability`, the exploit module's
@@ -31,6 +35,7 @@ import scipy.ndimage
 import torch
 import torch.nn.functional as F
 
+from xgx.perception.calibration import Calibration, recorded_calibration
 from xgx.perception.interface import Segmenter as Segmenter  # re-exported
 from xgx.perception.labels import OTHER, to_category, to_class
 from xgx.perception.model import ModelConfig, RedNetLite
@@ -116,7 +121,9 @@ def drop_small_components(semantic: np.ndarray, min_pixels: int) -> np.ndarray:
 
 class LearnedSegmenter:
     """RGB-D network -> category ids; pixels whose top probability is below `threshold` are -1,
-    and so are regions smaller than `min_component_pixels` (0: keep all).
+    and so are regions smaller than `min_component_pixels` (0: keep all). `calibration`
+    (`xgx.perception.calibration`; its checkpoint's, None: the raw softmax) shapes every
+    probability: the labels' and the goal evidence's.
 
     Frames of another resolution are resized to the training resolution (bilinear for RGB,
     nearest for depth) and the mask is resized back (nearest). `operating_point`: the one its
@@ -131,6 +138,7 @@ class LearnedSegmenter:
         source: str = "",
         min_component_pixels: int = 0,
         operating_point: dict[str, Any] | None = None,
+        calibration: Calibration | None = None,
     ) -> None:
         self.model = model.eval()
         self.input_hw = input_hw
@@ -138,6 +146,7 @@ class LearnedSegmenter:
         self.source = source
         self.min_component_pixels = int(min_component_pixels)
         self.operating_point = operating_point
+        self.calibration = calibration
 
     @classmethod
     def from_checkpoint(
@@ -163,7 +172,7 @@ class LearnedSegmenter:
             min_component_pixels,
             LABEL_DEFAULTS["min_component_pixels"],
         )
-        return cls(model, hw, t, str(path), m, point)
+        return cls(model, hw, t, str(path), m, point, recorded_calibration(ckpt, path))
 
     @torch.no_grad()
     def probabilities(self, rgb: np.ndarray, depth: np.ndarray) -> torch.Tensor:
@@ -174,7 +183,10 @@ class LearnedSegmenter:
         if hw != self.input_hw:
             rgb_t = F.interpolate(rgb_t, self.input_hw, mode="bilinear", align_corners=False)
             depth_t = F.interpolate(depth_t, self.input_hw, mode="nearest")
-        probs = torch.softmax(self.model(rgb_t, depth_t), dim=1)
+        logits = self.model(rgb_t, depth_t)
+        if self.calibration is not None:
+            logits = self.calibration.apply(logits)
+        probs = torch.softmax(logits, dim=1)
         if hw != self.input_hw:
             probs = F.interpolate(probs, hw, mode="nearest")
         return probs
@@ -220,9 +232,10 @@ def export_model(checkpoint: str | Path, out: str | Path) -> Path:
     `LearnedSegmenter.from_checkpoint` needs, for committing next to the results."""
     ckpt = load_checkpoint(checkpoint)
     keep = ("version", "checkpoint_version", "generator_version", "config", "model", "step")
-    # an operating point belongs to these weights: kept from a file that has one (an export of
-    # a training checkpoint has none until one is chosen for it, `write_operating_point`)
-    slim = {k: ckpt[k] for k in (*keep, "operating_point") if k in ckpt}
+    # a calibration and an operating point belong to these weights: kept from a file that has
+    # them (an export of a training checkpoint has neither until `write_calibration` and
+    # `write_operating_point`)
+    slim = {k: ckpt[k] for k in (*keep, "calibration", "operating_point") if k in ckpt}
     slim["train_seconds"] = ckpt.get("train_seconds", float("nan"))
     slim["exported_from"] = str(checkpoint)
     out = Path(out)
