@@ -5,8 +5,11 @@
 #                                        # most MINUTES of training, resumed on every call; once
 #                                        # the run is finished, its export and evaluation
 #                                        # (THREADS=2: the piece's torch threads, default 1)
-#   benchmarks/segmenter.sh recipe-eval  # (again) the export and evaluation of the finished run
+#   benchmarks/segmenter.sh recipe-eval  # (again) the finished run's export, calibration, evaluation
 #   benchmarks/segmenter.sh long MINUTES # the recipe's longer schedule, a piece per call
+#   benchmarks/segmenter.sh candidates   # both finished runs calibrated, scored on val frames
+#   benchmarks/segmenter.sh adopt NAME   # NAME (recipe | long) becomes SEG: export, calibrate,
+#                                        # evaluate (then operating-point, lastmile)
 #   benchmarks/segmenter.sh speed        # per-frame inference time of both networks, one core
 #   benchmarks/segmenter.sh operating-point  # choose SEG's operating point on whole episodes of
 #                                        # training houses and record it in SEG (issue 18 item 3)
@@ -132,6 +135,19 @@ long() {  # minutes
 
 recipe_eval() {
   export_seg "$REC/latest.pt" "$SEG"
+  calibrate
+  evaluate
+}
+
+# SEG's probability calibration (xgx.perception.calibration): a temperature and class biases
+# fitted on 2,000 frames of training houses 1000-1099 (sampled as the validation frames; no
+# segmenter trained on them), recorded in SEG; it drops SEG's operating point.
+calibrate() {
+  $XGX segmenter calibrate --checkpoint "$SEG" --write --no-progress \
+    --out results/objectnav/segmenter_calibration.json
+}
+
+evaluate() {
   # the run's own 2,000 validation frames; calibration (15 bins), 300 timed single frames; the
   # last-mile comparison as the first segmenter's (200 episodes, paper rules, 128x128)
   $XGX segmenter eval --checkpoint "$SEG" --frames-from-checkpoint \
@@ -141,6 +157,36 @@ recipe_eval() {
   # + results/objectnav/segmenter_lastmile_episodes.jsonl.gz
 }
 
+# The choice between the finished runs (on validation frames): each exported and calibrated as
+# SEG would be, under runs/segmenter/candidates/, then scored on the recipe's 2,000 validation
+# frames (no last mile, no timing: the network is the same) ->
+# results/objectnav/segmenter_candidates/{recipe,long}{,_calibration}.json. `adopt NAME` makes
+# that run SEG (export, calibration, evaluation).
+candidates() {
+  local dir=runs/segmenter/candidates out=results/objectnav/segmenter_candidates name
+  mkdir -p "$dir" "$out"
+  for name in recipe long; do
+    local rec=$REC
+    [ "$name" = long ] && rec=$REC_LONG
+    export_seg "$rec/latest.pt" "$dir/$name.pt"
+    $XGX segmenter calibrate --checkpoint "$dir/$name.pt" --write --no-progress \
+      --out "$out/${name}_calibration.json"
+    $XGX segmenter eval --checkpoint "$dir/$name.pt" --frames-from-checkpoint \
+      --lastmile-episodes 0 --inference-runs 0 --examples 0 --no-progress \
+      --out "$out/$name.json"
+  done
+}
+
+adopt() {  # recipe | long
+  case "$1" in
+    recipe) export_seg "$REC/latest.pt" "$SEG" ;;
+    long) export_seg "$REC_LONG/latest.pt" "$SEG" ;;
+    *) echo "adopt: recipe or long" >&2; exit 2 ;;
+  esac
+  calibrate
+  evaluate
+}
+
 # The operating point of $SEG (issue 18 item 3; benchmarks/segmenter_operating_point.py, whose
 # docstring has the grid, the criterion and why houses 900000-900049): 18 points, then the
 # best of them with the mask eroded by 1, 2 and 3 pixels (goal_erode_px), each an
@@ -148,7 +194,8 @@ recipe_eval() {
 # segmenter on 100 whole episodes (made on first use: data/objectnav/train_oppoint_g6_50x2.json.gz),
 # resumed point by point under runs/segmenter_operating_point/. The chosen point is recorded in
 # $SEG (weights untouched), so `--agent policy segmenter=$SEG` runs at it by default; a later
-# export_seg writes a file without one (new weights), and this stage is to be run again.
+# export_seg (new weights) or calibrate (new probabilities) leaves a file without one, and this
+# stage is to be run again.
 operating_point() {
   .venv/bin/python benchmarks/segmenter_operating_point.py --segmenter "$SEG" --jobs 2 --write \
     --out results/objectnav/segmenter_operating_point.json
@@ -165,8 +212,10 @@ lastmile() {
     --episodes-per-house 5 --out "$data"
   mkdir -p results/objectnav/segmenter_lastmile
   local common=(--dataset "$data" --episodes 500 --camera 128 --jobs 2 --json --no-progress --overwrite)
-  $XGX eval --agent exploit_lastmile "${common[@]}" --out-dir runs/eval/segmenter_lastmile_gt \
-    >results/objectnav/segmenter_lastmile/ground_truth.json
+  # LEARNED_ONLY=1: the learned runs only (the ground-truth ones do not depend on SEG)
+  local gt=${LEARNED_ONLY:-0}
+  [ "$gt" = 1 ] || $XGX eval --agent exploit_lastmile "${common[@]}" \
+    --out-dir runs/eval/segmenter_lastmile_gt >results/objectnav/segmenter_lastmile/ground_truth.json
   $XGX eval --agent exploit_lastmile_learned --agent-option checkpoint="$SEG" "${common[@]}" \
     --out-dir runs/eval/segmenter_lastmile_learned >results/objectnav/segmenter_lastmile/learned.json
   # the mask's erosion (goal_erode_px, part of the operating point) on both, every other
@@ -175,7 +224,7 @@ lastmile() {
     $XGX eval --agent exploit_lastmile_learned --agent-option checkpoint="$SEG" goal_erode_px=$e \
       "${common[@]}" --out-dir runs/eval/segmenter_lastmile_learned_erode$e \
       >results/objectnav/segmenter_lastmile/learned_erode$e.json
-    $XGX eval --agent exploit_lastmile --agent-option goal_erode_px=$e "${common[@]}" \
+    [ "$gt" = 1 ] || $XGX eval --agent exploit_lastmile --agent-option goal_erode_px=$e "${common[@]}" \
       --out-dir runs/eval/segmenter_lastmile_gt_erode$e >results/objectnav/segmenter_lastmile/ground_truth_erode$e.json
   done
 }
@@ -185,8 +234,11 @@ case "${1:-first}" in
   recipe) recipe "$2" ;;
   recipe-eval) recipe_eval ;;
   long) long "$2" ;;
+  candidates) candidates ;;
+  adopt) adopt "$2" ;;
+  calibrate) calibrate ;;
   operating-point) operating_point ;;
   lastmile) lastmile ;;
   speed) .venv/bin/python benchmarks/segmenter_speed.py --out "$OUT/segmenter_speed.json" ;;  # -> results/objectnav/segmenter_speed.json
-  *) sed -n 2,15p "$0"; exit 2 ;;
+  *) sed -n 2,18p "$0"; exit 2 ;;
 esac
