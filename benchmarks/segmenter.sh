@@ -124,7 +124,8 @@ recipe() {  # minutes
 }
 
 # The recipe's longer schedule (configs/segmenter_agent_views_long.yaml: from the recipe's
-# finished weights, houses 0-999, 10,000 more steps), in pieces like `recipe`.
+# finished weights, houses 0-999, 10,000 more steps), in pieces like `recipe`:
+# results/objectnav/segmenter_agent_views_long/{latest.pt,train.json,sessions.jsonl}
 REC_LONG=results/objectnav/segmenter_agent_views_long
 RUN_LONG=runs/segmenter/agent_views_long_128
 long() {  # minutes
@@ -160,8 +161,9 @@ evaluate() {
 # The choice between the finished runs (on validation frames): each exported and calibrated as
 # SEG would be, under runs/segmenter/candidates/, then scored on the recipe's 2,000 validation
 # frames (no last mile, no timing: the network is the same) ->
-# results/objectnav/segmenter_candidates/{recipe,long}{,_calibration}.json. `adopt NAME` makes
-# that run SEG (export, calibration, evaluation).
+# results/objectnav/segmenter_candidates/{recipe,long}.json and
+# results/objectnav/segmenter_candidates/{recipe,long}_calibration.json. The rule: the higher
+# validation mIoU. `adopt NAME` makes that run SEG (export, calibration, evaluation).
 candidates() {
   local dir=runs/segmenter/candidates out=results/objectnav/segmenter_candidates name
   mkdir -p "$dir" "$out"
