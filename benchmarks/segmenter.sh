@@ -115,6 +115,7 @@ open(sys.argv[2], "a").write(json.dumps(line) + "\n")' "$rec/train.json" "$rec/s
   .venv/bin/python -c 'import json, sys; sys.exit(0 if json.load(open(sys.argv[1]))["finished"] else 1)' "$rec/train.json"
 }
 
+# The recipe's pieces: results/objectnav/segmenter_agent_views/{latest.pt,train.json,sessions.jsonl}
 recipe() {  # minutes
   if train_piece configs/segmenter_agent_views.yaml "$REC" "$RUN" "$1"; then
     recipe_eval
