@@ -81,6 +81,8 @@ THRESHOLDS = (0.5, 0.7, 0.9)
 MIN_COMPONENT_PIXELS = (0, 32)
 GOAL_ERODE_PX = (0, 1, 2, 3)
 """`goal_erode_px` of the second stage (the grid's own is the first, 0)"""
+VERIFY_STEPS = (0, 5, 10, 20)
+"""`verify_steps` of the third stage (the grid's own is the first, 0: no nearer look)"""
 
 XGX = str(Path(sys.executable).with_name("xgx"))
 
@@ -97,14 +99,17 @@ class Point:
     goal_evidence: bool
     confirm_frames: int
     confirm_probability: float
+    verify_steps: int
     goal_erode_px: int
 
     @property
     def name(self) -> str:
         """Its folder under `--runs`."""
         erode = f"_erode{self.goal_erode_px}" if self.goal_erode_px else ""
+        verify = f"_verify{self.verify_steps}" if self.verify_steps else ""
         if self.goal_evidence:
-            return f"evidence_f{self.confirm_frames}_p{self.confirm_probability:g}{erode}"
+            f, p = self.confirm_frames, self.confirm_probability
+            return f"evidence_f{f}_p{p:g}{verify}{erode}"
         return f"labels_t{self.threshold:g}_min{self.min_component_pixels}{erode}"
 
     def settings(self) -> dict[str, Any]:
@@ -132,18 +137,24 @@ def today() -> Point:
         evidence.goal_evidence,
         evidence.confirm_frames,
         evidence.confirm_probability,
+        evidence.verify_steps,
         ExploitConfig().goal_erode_px,
     )
+
+
+def evidence_grid(base: Point) -> list[Point]:
+    """`base` at every `confirm_frames` x `confirm_probability` of the grid, with the evidence."""
+    return [
+        dataclasses.replace(base, goal_evidence=True, confirm_frames=f, confirm_probability=p)
+        for f in CONFIRM_FRAMES
+        for p in CONFIRM_PROBABILITIES
+    ]
 
 
 def grid() -> list[Point]:
     """The first stage's points (module docstring), today's defaults first."""
     base = today()
-    evidence = [
-        dataclasses.replace(base, goal_evidence=True, confirm_frames=f, confirm_probability=p)
-        for f in CONFIRM_FRAMES
-        for p in CONFIRM_PROBABILITIES
-    ]
+    evidence = evidence_grid(base)
     labels = [
         dataclasses.replace(base, goal_evidence=False, threshold=t, min_component_pixels=m)
         for t in THRESHOLDS
@@ -269,10 +280,14 @@ def sweep(
     runner: Runner = xgx_eval,
     results: str = OUT,
     erosions: Sequence[int] = GOAL_ERODE_PX,
+    verifies: Sequence[int] = VERIFY_STEPS,
 ) -> dict[str, Any]:
     """Evaluate every point, then the best of them at each of `erosions` (`goal_erode_px`)
-    that it does not have, and choose one of all: the content of `OUT`. `chosen_on`: the
-    episodes' facts (`dataset_facts`); each evaluation must have run all of them."""
+    that it does not have; then, if the best so far reads the goal evidence, it at each of
+    `verifies` (`verify_steps`) and, if a nearer look wins, the evidence's grid again at that
+    look and erosion (a look makes a stricter confirmation cheaper); choose one of all: the
+    content of `OUT`. `chosen_on`: the episodes' facts (`dataset_facts`); each evaluation must
+    have run all of them."""
     points = list(points)
     rows = [evaluate_logged(point, setup, chosen_on, runner) for point in points]
     best = points[rows.index(choose(rows))]
@@ -280,6 +295,28 @@ def sweep(
         dataclasses.replace(best, goal_erode_px=e) for e in erosions if e != best.goal_erode_px
     ]
     rows += [evaluate_logged(point, setup, chosen_on, runner) for point in second]
+    ran = [*points, *second]
+    best_eroded = ran[rows.index(choose(rows))]
+    later: dict[str, Any] = {}
+    if best_eroded.goal_evidence and verifies:
+        third = [
+            dataclasses.replace(best_eroded, verify_steps=v)
+            for v in verifies
+            if v != best_eroded.verify_steps
+        ]
+        rows += [evaluate_logged(point, setup, chosen_on, runner) for point in third]
+        ran += third
+        looked = ran[rows.index(choose(rows))]
+        later["verify_steps"] = {"point": best_eroded.name, "verify_steps": list(verifies)}
+        if looked.verify_steps != best_eroded.verify_steps:
+            fourth = [p for p in evidence_grid(looked) if p not in ran]
+            rows += [evaluate_logged(point, setup, chosen_on, runner) for point in fourth]
+            later["evidence_again"] = {
+                "verify_steps": looked.verify_steps,
+                "goal_erode_px": looked.goal_erode_px,
+                "confirm_frames": list(CONFIRM_FRAMES),
+                "confirm_probability": list(CONFIRM_PROBABILITIES),
+            }
     chosen = choose(rows)
     return {
         "command": command,
@@ -297,6 +334,7 @@ def sweep(
             },
             "default": today().name,
             "then_at_the_best": {"point": best.name, "goal_erode_px": list(erosions)},
+            **{f"then_{k}": v for k, v in later.items()},
         },
         "points": rows,
         "chosen": chosen["name"],

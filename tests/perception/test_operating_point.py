@@ -38,6 +38,7 @@ POINT = {
     "goal_evidence": False,
     "confirm_frames": 3,
     "confirm_probability": 0.95,
+    "verify_steps": 4,
     "goal_erode_px": 2,
     "chosen_on": {"dataset": "data/x.json.gz", "dataset_sha256": "ab" * 32, "episodes": 4},
     "criterion": "success, then SPL",
@@ -100,10 +101,18 @@ def test_write_and_read_leave_the_weights_bit_identical(seg: Path) -> None:
         {**POINT, "confirm_probability": 1.0},
         {**POINT, "confirm_frames": True},
         {**POINT, "goal_evidence": "yes"},
+        {**POINT, "verify_steps": -1},
     ):
         with pytest.raises(ValueError):
             write_operating_point(seg, bad)
     assert file_sha256(seg) == sha
+
+
+def test_a_point_recorded_before_the_nearer_look_existed_runs_without_one(seg: Path) -> None:
+    state = torch.load(seg, map_location="cpu", weights_only=False)
+    older = {k: v for k, v in POINT.items() if k != "verify_steps"}
+    torch.save({**state, "operating_point": older}, seg)
+    assert read_operating_point(seg) == {**older, "verify_steps": 0}
 
 
 def test_a_malformed_recorded_point_is_one_line(seg: Path) -> None:
@@ -132,6 +141,7 @@ def test_without_an_operating_point_the_agent_runs_as_before(
         "goal_evidence": evidence.goal_evidence,
         "confirm_frames": evidence.confirm_frames,
         "confirm_probability": evidence.confirm_probability,
+        "verify_steps": evidence.verify_steps,
         "goal_erode_px": 0,
         "from": dict.fromkeys(OPERATING_POINT_SETTINGS, "default"),
     }
@@ -148,8 +158,9 @@ def test_the_agent_takes_the_recorded_point_and_an_option_wins(
     assert (agent.segmenter.threshold, agent.segmenter.min_component_pixels) == (0.8, 16)
     cfg = agent.evidence.cfg
     assert (cfg.goal_evidence, cfg.confirm_frames, cfg.confirm_probability) == (False, 3, 0.95)
+    assert cfg.verify_steps == 4
     assert dataclasses.replace(
-        cfg, goal_evidence=True, confirm_frames=2, confirm_probability=0.9
+        cfg, goal_evidence=True, confirm_frames=2, confirm_probability=0.9, verify_steps=0
     ) == (EvidenceConfig())  # the settings the point does not fix keep their defaults
     assert agent.operating_point["from"] == dict.fromkeys(OPERATING_POINT_SETTINGS, "checkpoint")
     # options as `xgx eval --agent-option` gives them: text, typed by the factory
@@ -166,6 +177,7 @@ def test_the_agent_takes_the_recorded_point_and_an_option_wins(
         "goal_evidence": "option",
         "confirm_frames": "option",
         "confirm_probability": "checkpoint",
+        "verify_steps": "checkpoint",
         "goal_erode_px": "checkpoint",
     }
     # 'none' is the default too: the checkpoint's
@@ -181,7 +193,7 @@ def test_the_last_mile_agent_takes_the_recorded_point_too(seg: Path, robot: Robo
     assert make_agent("exploit_lastmile_learned", robot, checkpoint=str(seg)).operating_point == {
         "threshold": 0.5,
         "min_component_pixels": 0,
-        **{k: getattr(EvidenceConfig(), k) for k in OPERATING_POINT_SETTINGS[2:5]},
+        **{k: getattr(EvidenceConfig(), k) for k in OPERATING_POINT_SETTINGS[2:6]},
         "goal_erode_px": 0,
         "from": dict.fromkeys(OPERATING_POINT_SETTINGS, "default"),
     }
@@ -190,6 +202,7 @@ def test_the_last_mile_agent_takes_the_recorded_point_too(seg: Path, robot: Robo
     assert (agent.segmenter.threshold, agent.segmenter.min_component_pixels) == (0.8, 16)
     cfg = agent.evidence.cfg
     assert (cfg.goal_evidence, cfg.confirm_frames, cfg.confirm_probability) == (False, 3, 0.95)
+    assert cfg.verify_steps == 4
     assert agent.operating_point["from"] == dict.fromkeys(OPERATING_POINT_SETTINGS, "checkpoint")
     given: Any = make_agent(
         "exploit_lastmile_learned", robot, checkpoint=str(seg),
@@ -239,9 +252,10 @@ def test_the_grid_starts_at_todays_defaults_and_runs_no_agent_twice() -> None:
     assert tuple(f.name for f in dataclasses.fields(sweep.Point)) == OPERATING_POINT_SETTINGS
     evidence = EvidenceConfig()
     assert points[0] == sweep.Point(
-        0.5, 0, True, evidence.confirm_frames, evidence.confirm_probability, 0
+        0.5, 0, True, evidence.confirm_frames, evidence.confirm_probability, 0, 0
     )
     assert {p.goal_erode_px for p in points} == {0}  # the first stage: the module's default
+    assert {p.verify_steps for p in points} == {0}  # and no nearer look
     assert 12 <= len(points) <= 24 and len(points) == 18
     assert len({p.name for p in points}) == len(points)
 
@@ -255,13 +269,13 @@ def test_the_grid_starts_at_todays_defaults_and_runs_no_agent_twice() -> None:
 
 def test_each_point_gives_every_setting_explicitly() -> None:
     setup = sweep.Setup(segmenter="s.pt", policy="p.pt", dataset="d.json.gz", jobs=2)
-    point = sweep.Point(0.7, 32, False, 2, 0.9, 1)
+    point = sweep.Point(0.7, 32, False, 2, 0.9, 0, 1)
     argv = sweep.eval_argv(point, setup)
     options = argv[argv.index("--agent-option") + 1 : argv.index("--dataset")]
     assert options == [
         "checkpoint=p.pt", "exploit=true", "segmenter=s.pt", "threshold=0.7",
         "min_component_pixels=32", "goal_evidence=false", "confirm_frames=2",
-        "confirm_probability=0.9", "goal_erode_px=1",
+        "confirm_probability=0.9", "verify_steps=0", "goal_erode_px=1",
     ]  # fmt: skip
     assert {"--resume", "--no-progress"} <= set(argv)
     assert argv[argv.index("--out-dir") + 1] == f"{sweep.RUNS}/labels_t0.7_min32_erode1"
@@ -297,7 +311,7 @@ def test_the_sweep_chooses_success_then_spl_and_breaks_ties(seg: Path) -> None:
         table = {n: fake_summary(*v) for n, v in zip(names, values, strict=True)}
         calls: list[list[str]] = []
         runner = fake_runner(table, calls)
-        out = sweep.sweep(points, sweep.Setup(), chosen_on, "cmd", runner, erosions=())
+        out = sweep.sweep(points, sweep.Setup(), chosen_on, "cmd", runner, erosions=(), verifies=())
         assert len(calls) == len(points)
         return out
 
@@ -334,7 +348,8 @@ def test_the_sweep_chooses_success_then_spl_and_breaks_ties(seg: Path) -> None:
     # an evaluation that ran fewer episodes than asked stops the sweep
     short = {n: fake_summary(0.5, 0.5, 0, n=99) for n in names}
     with pytest.raises(RuntimeError, match="99 episodes evaluated, 100 asked"):
-        sweep.sweep(points, sweep.Setup(), chosen_on, "cmd", fake_runner(short, []), erosions=())
+        runner = fake_runner(short, [])
+        sweep.sweep(points, sweep.Setup(), chosen_on, "cmd", runner, erosions=(), verifies=())
 
 
 def test_the_second_stage_erodes_the_first_stages_best(seg: Path) -> None:
@@ -350,7 +365,8 @@ def test_the_second_stage_erodes_the_first_stages_best(seg: Path) -> None:
     def run(values: list[tuple[float, float, int]]) -> tuple[dict[str, Any], list[str]]:
         table = {n: fake_summary(*v) for n, v in zip(names, values, strict=True)}
         calls: list[list[str]] = []
-        out = sweep.sweep(points, sweep.Setup(), chosen_on, "cmd", fake_runner(table, calls))
+        runner = fake_runner(table, calls)
+        out = sweep.sweep(points, sweep.Setup(), chosen_on, "cmd", runner, verifies=())
         return out, [Path(c[c.index("--out-dir") + 1]).name for c in calls]
 
     first = [(0.7, 0.4, 3), (0.8, 0.4, 3), (0.6, 0.5, 0)]
@@ -365,6 +381,59 @@ def test_the_second_stage_erodes_the_first_stages_best(seg: Path) -> None:
     # no erosion better than none: the first stage's best is kept
     report, _ = run([*first, (0.8, 0.4, 3), (0.7, 0.4, 3), (0.5, 0.4, 3)])
     assert report["chosen"] == best.name and report["operating_point"]["goal_erode_px"] == 0
+
+
+def test_the_third_stage_looks_nearer_then_the_evidence_again(seg: Path) -> None:
+    """The best evidence point (after erosion) at each `verify_steps`; if a look wins, every
+    evidence setting again at that look and erosion (points already run are not run again);
+    the choice is over all. A labels point gets no look (it reads no evidence)."""
+    points = sweep.grid()[:3]  # today's, evidence f1 p0.8, f1 p0.9
+    chosen_on = {"dataset": "d.json.gz", "dataset_sha256": "0" * 64, "episodes": 100}
+    best = points[1]
+    looks = [dataclasses.replace(best, verify_steps=v) for v in (5, 10, 20)]
+    again = [p for p in sweep.evidence_grid(looks[1]) if p != looks[1]]
+    names = [p.name for p in [*points, *looks, *again]]
+    assert names[3:6] == [f"{best.name}_verify{v}" for v in (5, 10, 20)]
+    assert len(again) == 11 and len(set(names)) == len(names)
+    first = [(0.7, 0.4, 3), (0.8, 0.4, 3), (0.6, 0.5, 0)]
+    table = {n: fake_summary(0.5, 0.3, 0) for n in names}
+    table.update({n: fake_summary(*v) for n, v in zip(names, first, strict=False)})
+    table.update({names[3]: fake_summary(0.85, 0.4, 1), names[4]: fake_summary(0.9, 0.4, 1)})
+    table[again[-1].name] = fake_summary(0.95, 0.5, 0)  # f4 p0.97 at the look of 10 steps
+    calls: list[list[str]] = []
+    report = sweep.sweep(
+        points, sweep.Setup(), chosen_on, "cmd", fake_runner(table, calls), erosions=()
+    )
+    ran = [Path(c[c.index("--out-dir") + 1]).name for c in calls]
+    assert ran == names  # the grid, the looks at its best, the evidence at the best look
+    assert report["chosen"] == again[-1].name == "evidence_f4_p0.97_verify10"
+    assert report["grid"]["then_verify_steps"] == {
+        "point": best.name,
+        "verify_steps": list(sweep.VERIFY_STEPS),
+    }
+    assert report["grid"]["then_evidence_again"]["verify_steps"] == 10
+    point = report["operating_point"]
+    assert (point["verify_steps"], point["confirm_frames"], point["confirm_probability"]) == (
+        10, 4, 0.97,
+    )  # fmt: skip
+    write_operating_point(seg, point)
+    assert read_operating_point(seg) == point
+    # no look better than none: no fourth stage, the best is kept
+    table.update({n: fake_summary(0.5, 0.3, 0) for n in names[3:6]})
+    calls.clear()
+    report = sweep.sweep(
+        points, sweep.Setup(), chosen_on, "cmd", fake_runner(table, calls), erosions=()
+    )
+    assert len(calls) == 6 and report["chosen"] == best.name
+    assert "then_evidence_again" not in report["grid"]
+    # a labels point is best: no look at all
+    labels = [p for p in sweep.grid() if not p.goal_evidence][:1]
+    table[labels[0].name] = fake_summary(0.9, 0.5, 0)
+    calls.clear()
+    report = sweep.sweep(
+        labels, sweep.Setup(), chosen_on, "cmd", fake_runner(table, calls), erosions=()
+    )
+    assert len(calls) == 1 and "then_verify_steps" not in report["grid"]
 
 
 def test_the_agent_erodes_the_mask_as_its_point_says(

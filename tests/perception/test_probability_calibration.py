@@ -34,6 +34,7 @@ POINT = {
     "goal_evidence": True,
     "confirm_frames": 2,
     "confirm_probability": 0.9,
+    "verify_steps": 0,
     "goal_erode_px": 1,
     "chosen_on": {"dataset": "data/x.json.gz", "episodes": 4},
     "criterion": "success, then SPL",

@@ -7,7 +7,11 @@ module returns None (counted as a fallback). The goal mask comes from a segmente
 (`predict(rgb, depth) -> (H, W) category ids, -1 other`) or, by default, from the ground-truth
 `semantic` observation. A segmenter's goal pixels count only once the goal evidence
 (`xgx.exploit.evidence`, `EvidenceConfig`) confirms their cells over several frames; the
-ground truth is certain and passes through as it is. Camera tilt is tracked from the executed
+ground truth is certain and passes through as it is. With `EvidenceConfig.verify_steps` an
+unconfirmed candidate within the switch distance (`GoalEvidence.candidates`) is looked at from
+nearer: the exploit module plans to it, without STOP, for up to that many steps (the `verify`
+phase), until the evidence confirms it (the switch fires), refutes it, or the look ends (it is
+dismissed). Camera tilt is tracked from the executed
 look_up / look_down actions (the robot knows its own commands). Works with any explorer with
 `reset()` and `act(obs)`; an explorer that has `observe(action)` is told the executed action.
 
@@ -36,10 +40,10 @@ from xgx.exploit.module import (
     parse_stop_distances,
 )
 from xgx.exploit.planner import PlannerConfig
-from xgx.exploit.switch import PhaseSwitch, SwitchConfig
+from xgx.exploit.switch import PhaseSwitch, SwitchConfig, goal_sighting
 from xgx.perception.interface import Segmenter, goal_confidence
 from xgx.task.camera import Camera, camera_preset
-from xgx.task.spec import LOOK_DOWN, LOOK_UP, TaskSpec
+from xgx.task.spec import LOOK_DOWN, LOOK_UP, STOP, TaskSpec
 from xgx.utils.options import declares_options, field_types, typed_options
 
 
@@ -146,6 +150,10 @@ class CompositeAgent:
         self.log = StepLog()
         self._episode_reasons: Counter[str] = Counter()
         self._last_action: int | None = None
+        self._confidence: np.ndarray | None = None
+        """this step's goal probabilities (the switch's view), None for certain labels"""
+        self._verify_steps: int | None = None
+        """steps of the nearer look under way, None when none is"""
 
     def seed_episode(self, episode_index: int) -> None:
         """Give the explorer, if it samples, episode `episode_index`'s random stream."""
@@ -163,6 +171,8 @@ class CompositeAgent:
         self.log = StepLog()
         self._episode_reasons = Counter()
         self._last_action = None
+        self._confidence = None
+        self._verify_steps = None
 
     def episode_info(self) -> dict[str, Any]:
         """Per-episode facts for records and failure analysis (merged into eval records)."""
@@ -171,6 +181,7 @@ class CompositeAgent:
             "exploit_steps": phases.count("exploit"),
             "fallback_steps": phases.count("fallback"),
             "explore_steps": phases.count("explore"),
+            "verify_steps": phases.count("verify"),
             "switched": "exploit" in phases or "fallback" in phases,
             "last_phase": phases[-1] if phases else None,
             "stopped_by": phases[-1] if phases and self._last_action == 0 else None,
@@ -194,11 +205,14 @@ class CompositeAgent:
         truth); else the goal pixels whose cells the evidence confirms, after integrating this
         frame unless `integrate` is False (a second view of the same step)."""
         if self.segmenter is None or not self.evidence.cfg.goal_evidence:
+            if integrate:
+                self._confidence = None
             return self.goal_mask(obs)
         goal = int(np.asarray(obs["objectgoal"]).reshape(-1)[0])
         confidence = goal_confidence(self.segmenter, obs["rgb"], obs["depth"], goal)
         tilt = self.tilt.tilt_rad
         if integrate:
+            self._confidence = confidence if confidence.dtype != np.bool_ else None
             return self.evidence.update(obs, confidence, tilt, camera)
         return self.evidence.confirmed_mask(obs, confidence, tilt, camera)
 
@@ -220,6 +234,7 @@ class CompositeAgent:
         planned: int | None = None
         phase = "explore"
         if exploiting:
+            self._verify_steps = None  # confirmed: the look is over
             if not was_exploiting:
                 self.exploit.reset()  # a new exploit phase starts a new local map
             if self.exploit_view is not None:
@@ -231,11 +246,56 @@ class CompositeAgent:
             if self.exploit.last is not None:
                 self._episode_reasons[self.exploit.last.reason] += 1
             phase = "fallback" if planned is None else "exploit"
+        else:
+            planned = self._look_nearer(obs)
+            phase = "explore" if planned is None else "verify"
         self.teacher = phase == "exploit"
         self.stats[phase] += 1
         self.log.phases.append(phase)
         self.log.goal_distance_m.append(self.switch.last.distance_m)
         return None if planned is None else int(planned)
+
+    def _look_nearer(self, obs: dict[str, Any]) -> int | None:
+        """The `verify` phase: the exploit module's action towards an unconfirmed candidate
+        within the switch distance (`EvidenceConfig.verify_steps`), or None (no look under way or
+        starting, or it ended: its candidates are dismissed). Never STOP: only a confirmed goal
+        is stopped at, after the switch fires."""
+        cfg = self.evidence.cfg
+        if cfg.verify_steps <= 0 or self._confidence is None or not self.evidence.active:
+            return None
+        tilt = self.tilt.tilt_rad
+        if self._verify_steps is None:
+            candidate = self.evidence.candidate_mask(obs, self._confidence, tilt, self.camera)
+            sighting = goal_sighting(candidate, obs["depth"], self.switch.cfg)
+            if not sighting.seen or sighting.distance_m > self.switch.cfg.delta_m:
+                return None
+            self._verify_steps = 0
+            self.exploit.reset()
+        elif self._verify_steps >= cfg.verify_steps:  # the look is over, unconfirmed
+            self._end_look()
+            return None
+        camera, confidence = self.camera, self._confidence
+        if self.exploit_view is not None:
+            obs = self.exploit_view(obs)
+            camera = self.exploit.camera
+            goal = int(np.asarray(obs["objectgoal"]).reshape(-1)[0])
+            assert self.segmenter is not None  # a confidence came from it
+            confidence = goal_confidence(self.segmenter, obs["rgb"], obs["depth"], goal)
+        mask = self.evidence.candidate_mask(obs, confidence, tilt, camera, with_confirmed=True)
+        near = self.evidence.candidate_or_confirmed_near
+        planned = self.exploit.act(obs, mask, tilt, confirmed=near)
+        if self.exploit.last is not None:
+            self._episode_reasons[f"verify_{self.exploit.last.reason}"] += 1
+        if planned is None or planned == STOP:  # nothing to plan to, or there and unconfirmed
+            self._end_look()
+            return None
+        self._verify_steps += 1
+        return int(planned)
+
+    def _end_look(self) -> None:
+        """The look ends unconfirmed: its candidates are dismissed."""
+        self.evidence.dismiss()
+        self._verify_steps = None
 
     def executed(self, action: int) -> None:
         """The action executed this step: tracks the tilt and tells the explorer."""

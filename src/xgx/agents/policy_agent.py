@@ -46,7 +46,7 @@ from xgx.utils.device import Device, resolve_device
 from xgx.utils.seeding import episode_seed
 
 OBS_KEYS = ("rgb", "depth", "objectgoal", "gps", "compass")
-EVIDENCE_SETTINGS = ("goal_evidence", "confirm_frames", "confirm_probability")
+EVIDENCE_SETTINGS = ("goal_evidence", "confirm_frames", "confirm_probability", "verify_steps")
 """the operating point's settings that are `EvidenceConfig` fields"""
 
 
@@ -219,6 +219,7 @@ def policy_agent(
     goal_evidence: bool | None = None,
     confirm_frames: int | None = None,
     confirm_probability: float | None = None,
+    verify_steps: int | None = None,
     exploit_rules: ExploitRules = "default",
     device: Device = "cpu",
     handover: HandoverPreset | None = None,
@@ -240,7 +241,8 @@ def policy_agent(
     labels), its operating point (`xgx.perception.segmenter`): `threshold` and
     `min_component_pixels` (the labels, as `xgx segmenter eval`), `goal_evidence` (false: act on
     each frame's segmenter pixels as they come, `xgx.exploit.evidence`), `confirm_frames` and
-    `confirm_probability` (the goal evidence's) and `goal_erode_px` (below); each None by
+    `confirm_probability` (the goal evidence's), `verify_steps` (the nearer look at an
+    unconfirmed candidate, `xgx.agents.composite`) and `goal_erode_px` (below); each None by
     default: the one the segmenter's checkpoint records, else threshold 0.5, no region filter,
     `EvidenceConfig`'s and `ExploitConfig`'s defaults (always those for a `module:factory`
     segmenter, which has no checkpoint); a value given
@@ -291,6 +293,7 @@ def policy_agent(
         "goal_evidence": goal_evidence,
         "confirm_frames": confirm_frames,
         "confirm_probability": confirm_probability,
+        "verify_steps": verify_steps,
         "goal_erode_px": goal_erode_px,
     }
     evidence: dict[str, Any] = {k: given[k] for k in EVIDENCE_SETTINGS if given[k] is not None}

@@ -9,7 +9,8 @@ A trace holds, for every observation t = 0..T (T = number of actions):
   measures it; inf when not in view);
 and for every action t = 0..T-1:
 - `action` (ids as `xgx.envs.objectnav.navigation.ACTION_NAMES`);
-- `phase` ('explore', 'exploit' or 'fallback'; 'explore' for agents without a switch);
+- `phase` ('explore', 'exploit', 'fallback' or 'verify', `xgx.agents.composite`; 'explore' for
+  agents without a switch);
 - `perceived_goal_distance_m`: the distance the agent's own switch measured (its segmenter's
   mask; inf when it saw no goal, absent for agents without a switch);
 - `exploit_goal_distance_m`: on exploit-phase steps, the exploit planner's distance from the
@@ -224,11 +225,15 @@ def first_seen_step(trace: EpisodeTrace) -> int | None:
 
 def explore_stop_prob_mean(trace: EpisodeTrace) -> float | None:
     """Mean of the explorer's P(STOP) over the steps whose action was the explorer's (phase
-    'explore' or 'fallback', not 'exploit'); None for an agent without action probabilities or
+    'explore' or 'fallback', not 'exploit' or 'verify'); None for an agent without action probabilities or
     an episode without such a step."""
     if not trace.probs or len(trace.probs) != len(trace.phase):
         return None
-    p = [row[STOP] for row, ph in zip(trace.probs, trace.phase, strict=True) if ph != "exploit"]
+    p = [
+        row[STOP]
+        for row, ph in zip(trace.probs, trace.phase, strict=True)
+        if ph not in ("exploit", "verify")
+    ]
     return float(np.mean(p)) if p else None
 
 

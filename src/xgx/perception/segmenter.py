@@ -14,7 +14,7 @@ it gives, labels and goal evidence alike, is then the calibrated one.
 
 Operating point: a learned segmenter's checkpoint may record the settings an agent runs it with
 (`operating_point`: the labels' `threshold` and `min_component_pixels`, the goal evidence's
-`goal_evidence`, `confirm_frames` and `confirm_probability`, the exploit module's
+`goal_evidence`, `confirm_frames`, `confirm_probability` and `verify_steps`, the exploit module's
 `goal_erode_px` (how far inside the mask goal pixels must lie), and where they were chosen:
 `chosen_on`, `criterion`, `command`, the measured `success` and `spl`), written into the file
 by `write_operating_point` (the weights untouched) and read by `read_operating_point`; chosen
@@ -52,15 +52,20 @@ OPERATING_POINT_SETTINGS = (
     "goal_evidence",
     "confirm_frames",
     "confirm_probability",
+    "verify_steps",
     "goal_erode_px",
 )
 """the settings an operating point fixes: the labels' (`LearnedSegmenter`), the goal evidence's
-(`xgx.exploit.evidence.EvidenceConfig`, fields of the same names) and the exploit module's
+(`xgx.exploit.evidence.EvidenceConfig`, fields of the same names: `verify_steps` is the nearer
+look at an unconfirmed candidate, `xgx.agents.composite.CompositeAgent`) and the exploit module's
 `goal_erode_px` (`xgx.exploit.module.ExploitConfig`: a learned mask's outline may lie on the
 background, which pulls the goal's box towards the agent and its STOP short)"""
 
 ERODE_BEFORE_RECORDED = 0
 """`goal_erode_px` of a point recorded before the setting was part of it (what ran then)"""
+
+VERIFY_BEFORE_RECORDED = 0
+"""`verify_steps` of a point recorded before the setting was part of it (no nearer look)"""
 
 OPERATING_POINT_PROVENANCE = ("chosen_on", "criterion", "command", "success", "spl")
 """what every recorded operating point says about where it comes from"""
@@ -270,6 +275,8 @@ def check_operating_point(
         problems.append("min_component_pixels must be >= 0")
     if number("goal_erode_px", int) < 0:
         problems.append("goal_erode_px must be >= 0")
+    if number("verify_steps", int) < 0:
+        problems.append("verify_steps must be >= 0")
     if number("confirm_frames", int) < 1:
         problems.append("confirm_frames must be >= 1")
     if not 0.0 < number("confirm_probability", float) < 1.0:
@@ -292,6 +299,8 @@ def recorded_operating_point(ckpt: Mapping[str, Any], path: str | Path) -> dict[
         raise CheckpointError(f"checkpoint {path}: operating_point is a {type(point).__name__}")
     if "goal_erode_px" not in point:  # recorded before the setting was part of a point
         point = {**point, "goal_erode_px": ERODE_BEFORE_RECORDED}
+    if "verify_steps" not in point:  # likewise
+        point = {**point, "verify_steps": VERIFY_BEFORE_RECORDED}
     try:
         return check_operating_point(point, f"checkpoint {path}: operating point")
     except ValueError as exc:

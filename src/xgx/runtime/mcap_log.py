@@ -102,7 +102,10 @@ DECISION_SCHEMA: dict[str, Any] = {
         "step": {"type": "integer", "description": "steps taken this episode, this one included"},
         "action": {"type": "integer", "description": "Habitat action id"},
         "action_name": {"type": "string", "enum": list(ACTION_NAMES)},
-        "phase": {"type": "string", "enum": ["explore", "exploit", "fallback"]},
+        "phase": {
+            "type": "string",
+            "enum": ["explore", "exploit", "fallback", "verify"],
+        },
         "goal": {"type": "string", "enum": list(CATEGORIES)},
         "waypoint": {
             "type": ["object", "null"],

@@ -41,7 +41,7 @@ from xgx.task.pose import PoseXYYaw, episode_to_world, gps_compass
 from xgx.task.spec import ACTION_NAMES, CATEGORIES, STOP, TaskSpec
 from xgx.utils.device import Device
 
-Phase = Literal["explore", "exploit", "fallback"]
+Phase = Literal["explore", "exploit", "fallback", "verify"]
 
 ROBOT_MODULE: dict[str, int] = {"goal_erode_px": 1, "axes_chord_samples": 8}
 """The exploit module's settings for a real depth sensor, the Navigator's defaults: goal cells
@@ -64,7 +64,8 @@ class NavStep:
     action_name: str
     phase: Phase
     """explore (the policy acts), exploit (the exploit module acts), fallback (exploit phase,
-    no plan: the policy acts)"""
+    no plan: the policy acts), verify (the exploit module takes a nearer look at an unconfirmed
+    goal candidate of a learned segmenter, `xgx.agents.composite`; it never stops)"""
     waypoint_xy: tuple[float, float] | None
     """exploit phase: the goal point the module drives to (world frame, metres); else None"""
     goal_distance_m: float | None

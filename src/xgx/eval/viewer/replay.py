@@ -4,9 +4,10 @@ The episode is not re-run: the house is rebuilt from the record's dataset and ev
 re-rendered at the traced pose (x_m, y_m, yaw_rad, tilt_rad), so what you see is exactly what
 the agent saw, whatever its policy or random seed. Two files:
 - `{stem}.png`: the top-down map with the trajectory coloured by phase (explore blue, exploit
-  orange, fallback red), start, end, and every phase switch; the goal distance over time (ground
-  truth, and what the agent's switch measured) against the switch distance; the explorer's action
-  distribution over time with the executed actions; the failure class in the title.
+  orange, fallback red, verify purple), start, end, and every phase switch; the goal distance
+  over time (ground truth, and what the agent's switch measured) against the switch distance;
+  the explorer's action distribution over time with the executed actions; the failure class in
+  the title.
 - `{stem}.mp4` (`--video`): per step, RGB with a border in the phase colour | depth | the goal
   mask (ground truth) over RGB, the map with the trajectory so far, and the explorer's action
   distribution as bars.
@@ -30,7 +31,12 @@ from xgx.eval.viewer.draw import colour_depth, draw_line, draw_pose, map_image, 
 from xgx.exploit.handover import DEFAULT_DELTA_M
 from xgx.task.spec import ACTION_NAMES, CATEGORY_ID
 
-PHASE_RGB = {"explore": (40, 90, 220), "exploit": (245, 140, 20), "fallback": (220, 30, 30)}
+PHASE_RGB = {
+    "explore": (40, 90, 220),
+    "exploit": (245, 140, 20),
+    "fallback": (220, 30, 30),
+    "verify": (150, 60, 200),
+}
 ACTION_RGB = np.array(
     [(30, 30, 30), (60, 170, 75), (67, 99, 216), (145, 30, 180), (200, 200, 60), (120, 120, 120)],
     np.uint8,
