@@ -108,7 +108,13 @@ def test_a_learned_segmenter_is_named_by_its_hash_and_fixed_on_resume(
     assert summary["segmenter_sha256"] == file_sha256(seg)
     assert summary["checkpoint_sha256"] == file_sha256(tiny_checkpoint)
     point = {"threshold": 0.7, "min_component_pixels": 0, "goal_evidence": True}
-    point |= {"confirm_frames": 2, "confirm_probability": 0.9, "goal_erode_px": 0, "chosen_on": {}}
+    point |= {
+        "confirm_frames": 2,
+        "confirm_probability": 0.9,
+        "verify_steps": 0,
+        "goal_erode_px": 0,
+        "chosen_on": {},
+    }
     point |= {"criterion": "test", "command": "test", "success": 0.0, "spl": 0.0}
     write_operating_point(seg, point)
     with pytest.raises(RuntimeError, match="changed segmenter_sha256"):
