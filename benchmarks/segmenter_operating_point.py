@@ -2,8 +2,9 @@
 
 The operating point is what an agent runs the segmenter with: the labels' `threshold` and
 `min_component_pixels` (`xgx.perception.segmenter.LearnedSegmenter`), the goal evidence's
-`goal_evidence`, `confirm_frames` and `confirm_probability` (`xgx.exploit.evidence`) and the
-exploit module's `goal_erode_px` (goal pixels at least this far inside the mask). The
+`goal_evidence`, `confirm_frames`, `confirm_probability` and `verify_steps` (the nearer look at
+an unconfirmed candidate, `xgx.exploit.evidence`, `xgx.agents.composite`) and the exploit
+module's `goal_erode_px` (goal pixels at least this far inside the mask). The
 thresholds measured so far (`benchmarks/segmenter.sh thresholds`) came from last-mile starts,
 which face the goal from 1.2-2.5 m: they never show what costs most in whole episodes, a false
 goal far from the real one that fires the switch. Here every point of `grid()` runs the shipped
@@ -32,6 +33,10 @@ erosion acts on another failure than the evidence: a learned mask's outline on t
 wall around the goal pulls the goal's box towards the agent and its STOP short of the success
 radius (`exploit_stopped_out_of_range`, most of the learned rows' failures at 0), while the
 evidence settings act on false goals. So it is swept at the evidence's best, not crossed with it.
+Then, if the best so far reads the evidence, it again at `VERIFY_STEPS` 5, 10 and 20 (a nearer
+look at a candidate that one frame saw, within the switch distance); if a look wins, the
+evidence's 12 points again at that look and erosion: a look makes a stricter confirmation
+cheaper, so the evidence's best without one need not be its best with one (35 points at most).
 
 Each point is one `xgx eval` (a subprocess, `--jobs` workers, every setting given explicitly,
 so a checkpoint's recorded point never enters) in its own folder under `--runs`, resumed with

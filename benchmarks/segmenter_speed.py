@@ -4,9 +4,12 @@
 step) with one torch thread, on random 128x128 frames (a convolution network's time does not
 depend on the pixels or the weights), for the first segmenter's network (residual-block stem,
 widths 16-32-64-96) and the recipe's (configs/segmenter_agent_views.yaml: widths 8-16-32-96,
-a one-convolution stem and one convolution per depth stage). Rounds of `--round` runs alternate between the networks, so a change of the
-machine's load hits both alike. Wall and CPU times (`xgx.eval.segmenter.predict_times`); the
-median CPU time, what a frame costs one core whatever else runs, is held against the 5 ms budget.
+a one-convolution stem and one convolution per depth stage), each run two ways: `eager` (the
+network's modules called from Python) and `frozen` (a frozen TorchScript trace, what
+`LearnedSegmenter.from_checkpoint` runs on CPU: the same numbers bit for bit). Rounds of
+`--round` runs alternate between the four, so a change of the machine's load hits all alike.
+Wall and CPU times (`xgx.eval.segmenter.predict_times`); the median CPU time, what a frame costs
+one core whatever else runs, is held against the 5 ms budget.
 
     .venv/bin/python benchmarks/segmenter_speed.py --out results/objectnav/segmenter_speed.json
 """
@@ -44,7 +47,11 @@ def main() -> None:
         "first (block stem, 16-32-64-96)": ModelConfig(),
         "recipe (conv stem and depth stages, 8-16-32-96)": load_yaml(TrainConfig, RECIPE).model,
     }
-    segmenters = {k: LearnedSegmenter(RedNetLite(c), (128, 128)) for k, c in nets.items()}
+    segmenters = {
+        f"{k}, {way}": LearnedSegmenter(RedNetLite(c), (128, 128), frozen=way == "frozen")
+        for k, c in nets.items()
+        for way in ("eager", "frozen")
+    }
     rng = np.random.default_rng(0)
     rgb = rng.integers(0, 256, (16, 128, 128, 3), dtype=np.uint8)
     depth = rng.uniform(0.3, 6.0, (16, 128, 128)).astype(np.float32)
@@ -67,6 +74,7 @@ def main() -> None:
         summary = timing_summary(wall, cpu, args.budget_ms)
         out["networks"][name] = {
             "model": {**vars(seg.model.cfg), "widths": list(seg.model.cfg.widths)},
+            "frozen": seg.frozen,
             "parameters": num_parameters(seg.model),
             **summary,
         }

@@ -118,3 +118,25 @@ def test_learned_goal_probability_is_the_goal_class_softmax() -> None:
     assert p.dtype == np.float32 and p.shape == (32, 32)
     assert np.allclose(p, probs[4]) and not np.allclose(p, probs[3])  # class 4 is category 3
     assert GroundTruthSegmenter.label_confidence == 1.0  # the ground truth is certain
+
+
+def test_a_checkpoints_network_runs_frozen_with_the_same_numbers(tmp_path: Path) -> None:
+    """`from_checkpoint` runs the network as a frozen trace on CPU (one per input shape): the
+    probabilities bit for bit those of the eager network; a segmenter around a network that may
+    still train is not frozen."""
+    import torch
+
+    train(tiny_config(2), tiny_frames(), None, tmp_path)
+    frozen = LearnedSegmenter.from_checkpoint(tmp_path / "latest.pt")
+    eager = LearnedSegmenter.from_checkpoint(tmp_path / "latest.pt")
+    eager.frozen = False
+    assert frozen.frozen and not LearnedSegmenter(frozen.model, frozen.input_hw).frozen
+    rng = np.random.default_rng(1)
+    h, w = frozen.input_hw
+    for batch in (1, 1, 3):
+        rgb = rng.integers(0, 256, (batch, h, w, 3), dtype=np.uint8)
+        depth = rng.uniform(0.0, 6.0, (batch, h, w)).astype(np.float32)
+        assert torch.equal(frozen.probabilities(rgb, depth), eager.probabilities(rgb, depth))
+        assert np.array_equal(frozen.predict_batch(rgb, depth), eager.predict_batch(rgb, depth))
+    assert sorted(frozen._traces) == [(1, 3, h, w), (3, 3, h, w)]  # made once per shape
+    assert not eager._traces

@@ -26,6 +26,7 @@ no region filter (`LABEL_DEFAULTS`), the goal evidence's and the exploit module'
 from __future__ import annotations
 
 import io
+import warnings
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -133,6 +134,13 @@ class LearnedSegmenter:
     Frames of another resolution are resized to the training resolution (bilinear for RGB,
     nearest for depth) and the mask is resized back (nearest). `operating_point`: the one its
     checkpoint records (None: none, or not loaded from a checkpoint).
+
+    `frozen` (what `from_checkpoint` sets): on CPU the network runs as a frozen TorchScript
+    trace, one per input shape, made on first use: the same numbers bit for bit (tested), and
+    about a third less time per 128x128 frame on one core, where Python's per-module overhead
+    is much of it (`results/objectnav/segmenter_speed.json`). For fixed weights only: a trace
+    keeps the weights it was made with, so a segmenter around a network in training is not
+    frozen.
     """
 
     def __init__(
@@ -144,8 +152,11 @@ class LearnedSegmenter:
         min_component_pixels: int = 0,
         operating_point: dict[str, Any] | None = None,
         calibration: Calibration | None = None,
+        frozen: bool = False,
     ) -> None:
         self.model = model.eval()
+        self.frozen = frozen
+        self._traces: dict[tuple[int, ...], torch.jit.ScriptModule] = {}
         self.input_hw = input_hw
         self.threshold = float(threshold)
         self.source = source
@@ -177,7 +188,8 @@ class LearnedSegmenter:
             min_component_pixels,
             LABEL_DEFAULTS["min_component_pixels"],
         )
-        return cls(model, hw, t, str(path), m, point, recorded_calibration(ckpt, path))
+        calibration = recorded_calibration(ckpt, path)
+        return cls(model, hw, t, str(path), m, point, calibration, frozen=True)
 
     @torch.no_grad()
     def probabilities(self, rgb: np.ndarray, depth: np.ndarray) -> torch.Tensor:
@@ -188,13 +200,32 @@ class LearnedSegmenter:
         if hw != self.input_hw:
             rgb_t = F.interpolate(rgb_t, self.input_hw, mode="bilinear", align_corners=False)
             depth_t = F.interpolate(depth_t, self.input_hw, mode="nearest")
-        logits = self.model(rgb_t, depth_t)
+        logits = self.network(rgb_t, depth_t)
         if self.calibration is not None:
             logits = self.calibration.apply(logits)
         probs = torch.softmax(logits, dim=1)
         if hw != self.input_hw:
             probs = F.interpolate(probs, hw, mode="nearest")
         return probs
+
+    def network(self, rgb: torch.Tensor, depth_m: torch.Tensor) -> torch.Tensor:
+        """The network's logits (`RedNetLite.forward`); through its frozen trace for this input
+        shape when `frozen` and on CPU."""
+        if not self.frozen or rgb.device.type != "cpu":
+            return self.model(rgb, depth_m)
+        key = tuple(rgb.shape)
+        trace = self._traces.get(key)
+        if trace is None:
+            with torch.no_grad(), warnings.catch_warnings():
+                # the shape checks of `forward` hold for this shape: the trace may fix them
+                warnings.simplefilter("ignore", torch.jit.TracerWarning)
+                # torch 2.13 warns that jit is deprecated; torch.export's module, measured
+                # beside it, gains nothing over the eager network
+                warnings.simplefilter("ignore", DeprecationWarning)
+                trace = torch.jit.freeze(torch.jit.trace(self.model, (rgb, depth_m)).eval())
+            self._traces[key] = trace
+        logits: torch.Tensor = trace(rgb, depth_m)
+        return logits
 
     def goal_probability(self, rgb: np.ndarray, depth: np.ndarray, goal: int) -> np.ndarray:
         """float32 (H, W): the probability of category `goal` at each pixel of one frame (the
