@@ -14,8 +14,9 @@
 #   benchmarks/segmenter.sh operating-point  # choose SEG's operating point on whole episodes of
 #                                        # training houses and record it in SEG (issue 18 item 3)
 #   benchmarks/segmenter.sh lastmile     # the last mile with ground-truth vs SEG's masks: 500 val
-#                                        # starts, the exploit module's defaults, then each
-#                                        # goal_erode_px 0-3 (~1 min each with 2 jobs)
+#                                        # starts, the exploit module's defaults, SEG's point
+#                                        # without its nearer look, then each goal_erode_px 0-3
+#                                        # (~1-2 min each with 2 jobs); who stopped per failure
 # CPU only, one torch thread unless THREADS says more; check `uptime` first: the machine is shared.
 set -euo pipefail
 export MUJOCO_GL=egl
@@ -221,6 +222,20 @@ lastmile() {
     --out-dir runs/eval/segmenter_lastmile_gt >results/objectnav/segmenter_lastmile/ground_truth.json
   $XGX eval --agent exploit_lastmile_learned --agent-option checkpoint="$SEG" "${common[@]}" \
     --out-dir runs/eval/segmenter_lastmile_learned >results/objectnav/segmenter_lastmile/learned.json
+  gzip -c runs/eval/segmenter_lastmile_learned/episodes.jsonl \
+    >results/objectnav/segmenter_lastmile/learned_episodes.jsonl.gz
+  # who stopped in each failure (the scan explorer's give-up beside another object counts as a
+  # stop at a wrong object), and the nearer looks
+  .venv/bin/python benchmarks/lastmile_failures.py \
+    results/objectnav/segmenter_lastmile/learned_episodes.jsonl.gz \
+    --out results/objectnav/segmenter_lastmile/learned_failures.json >/dev/null
+  # the same point without its nearer look (verify_steps 0): what the look buys
+  $XGX eval --agent exploit_lastmile_learned --agent-option checkpoint="$SEG" verify_steps=0 \
+    "${common[@]}" --out-dir runs/eval/segmenter_lastmile_learned_verify0 \
+    >results/objectnav/segmenter_lastmile/learned_verify0.json
+  .venv/bin/python benchmarks/lastmile_failures.py \
+    runs/eval/segmenter_lastmile_learned_verify0/episodes.jsonl \
+    --out results/objectnav/segmenter_lastmile/learned_verify0_failures.json >/dev/null
   # the mask's erosion (goal_erode_px, part of the operating point) on both, every other
   # setting as above: what it buys on these starts
   for e in 0 1 2 3; do
@@ -243,5 +258,5 @@ case "${1:-first}" in
   operating-point) operating_point ;;
   lastmile) lastmile ;;
   speed) .venv/bin/python benchmarks/segmenter_speed.py --out "$OUT/segmenter_speed.json" ;;  # -> results/objectnav/segmenter_speed.json
-  *) sed -n 2,18p "$0"; exit 2 ;;
+  *) sed -n 2,20p "$0"; exit 2 ;;
 esac

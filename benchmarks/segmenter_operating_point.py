@@ -35,8 +35,10 @@ radius (`exploit_stopped_out_of_range`, most of the learned rows' failures at 0)
 evidence settings act on false goals. So it is swept at the evidence's best, not crossed with it.
 Then, if the best so far reads the evidence, it again at `VERIFY_STEPS` 5, 10 and 20 (a nearer
 look at a candidate that one frame saw, within the switch distance); if a look wins, the
-evidence's 12 points again at that look and erosion: a look makes a stricter confirmation
-cheaper, so the evidence's best without one need not be its best with one (35 points at most).
+evidence's points that confirm more strictly than the best (as many frames or more, as high a
+probability or higher: `stricter`) again at that look and erosion: a look makes a stricter
+confirmation cheaper, so the evidence's best without one need not be its best with one (35
+points at most; 29 from evidence over 3 frames at 0.8).
 
 Each point is one `xgx eval` (a subprocess, `--jobs` workers, every setting given explicitly,
 so a checkpoint's recorded point never enters) in its own folder under `--runs`, resumed with
@@ -153,6 +155,18 @@ def evidence_grid(base: Point) -> list[Point]:
         dataclasses.replace(base, goal_evidence=True, confirm_frames=f, confirm_probability=p)
         for f in CONFIRM_FRAMES
         for p in CONFIRM_PROBABILITIES
+    ]
+
+
+def stricter(points: Iterable[Point], than: Point) -> list[Point]:
+    """The points of `points` that confirm at least as strictly as `than` (as many frames or
+    more, and as high a probability or higher), `than` itself excluded."""
+    return [
+        p
+        for p in points
+        if p != than
+        and p.confirm_frames >= than.confirm_frames
+        and p.confirm_probability >= than.confirm_probability
     ]
 
 
@@ -289,8 +303,8 @@ def sweep(
 ) -> dict[str, Any]:
     """Evaluate every point, then the best of them at each of `erosions` (`goal_erode_px`)
     that it does not have; then, if the best so far reads the goal evidence, it at each of
-    `verifies` (`verify_steps`) and, if a nearer look wins, the evidence's grid again at that
-    look and erosion (a look makes a stricter confirmation cheaper); choose one of all: the
+    `verifies` (`verify_steps`) and, if a nearer look wins, the evidence's stricter points again
+    at that look and erosion (a look makes a stricter confirmation cheaper); choose one of all: the
     content of `OUT`. `chosen_on`: the episodes' facts (`dataset_facts`); each evaluation must
     have run all of them."""
     points = list(points)
@@ -314,13 +328,13 @@ def sweep(
         looked = ran[rows.index(choose(rows))]
         later["verify_steps"] = {"point": best_eroded.name, "verify_steps": list(verifies)}
         if looked.verify_steps != best_eroded.verify_steps:
-            fourth = [p for p in evidence_grid(looked) if p not in ran]
+            fourth = [p for p in stricter(evidence_grid(looked), looked) if p not in ran]
             rows += [evaluate_logged(point, setup, chosen_on, runner) for point in fourth]
             later["evidence_again"] = {
                 "verify_steps": looked.verify_steps,
                 "goal_erode_px": looked.goal_erode_px,
-                "confirm_frames": list(CONFIRM_FRAMES),
-                "confirm_probability": list(CONFIRM_PROBABILITIES),
+                "stricter_than": looked.name,
+                "points": [p.name for p in fourth],
             }
     chosen = choose(rows)
     return {

@@ -384,18 +384,21 @@ def test_the_second_stage_erodes_the_first_stages_best(seg: Path) -> None:
 
 
 def test_the_third_stage_looks_nearer_then_the_evidence_again(seg: Path) -> None:
-    """The best evidence point (after erosion) at each `verify_steps`; if a look wins, every
-    evidence setting again at that look and erosion (points already run are not run again);
-    the choice is over all. A labels point gets no look (it reads no evidence)."""
-    points = sweep.grid()[:3]  # today's, evidence f1 p0.8, f1 p0.9
+    """The best evidence point (after erosion) at each `verify_steps`; if a look wins, the
+    evidence settings that confirm more strictly again at that look and erosion; the choice is
+    over all. A labels point gets no look (it reads no evidence)."""
+    points = sweep.grid()[:3]  # today's (f2 p0.9), evidence f1 p0.8, f1 p0.9
     chosen_on = {"dataset": "d.json.gz", "dataset_sha256": "0" * 64, "episodes": 100}
-    best = points[1]
+    best = points[0]
     looks = [dataclasses.replace(best, verify_steps=v) for v in (5, 10, 20)]
-    again = [p for p in sweep.evidence_grid(looks[1]) if p != looks[1]]
+    again = sweep.stricter(sweep.evidence_grid(looks[1]), looks[1])
+    assert [(p.confirm_frames, p.confirm_probability) for p in again] == [
+        (2, 0.97), (3, 0.9), (3, 0.97), (4, 0.9), (4, 0.97),
+    ]  # fmt: skip
     names = [p.name for p in [*points, *looks, *again]]
     assert names[3:6] == [f"{best.name}_verify{v}" for v in (5, 10, 20)]
-    assert len(again) == 11 and len(set(names)) == len(names)
-    first = [(0.7, 0.4, 3), (0.8, 0.4, 3), (0.6, 0.5, 0)]
+    assert len(set(names)) == len(names)
+    first = [(0.8, 0.4, 3), (0.7, 0.4, 3), (0.6, 0.5, 0)]
     table = {n: fake_summary(0.5, 0.3, 0) for n in names}
     table.update({n: fake_summary(*v) for n, v in zip(names, first, strict=False)})
     table.update({names[3]: fake_summary(0.85, 0.4, 1), names[4]: fake_summary(0.9, 0.4, 1)})
@@ -412,6 +415,7 @@ def test_the_third_stage_looks_nearer_then_the_evidence_again(seg: Path) -> None
         "verify_steps": list(sweep.VERIFY_STEPS),
     }
     assert report["grid"]["then_evidence_again"]["verify_steps"] == 10
+    assert report["grid"]["then_evidence_again"]["points"] == [p.name for p in again]
     point = report["operating_point"]
     assert (point["verify_steps"], point["confirm_frames"], point["confirm_probability"]) == (
         10, 4, 0.97,
