@@ -10,6 +10,7 @@
 #   benchmarks/segmenter.sh candidates   # both finished runs calibrated, scored on val frames
 #   benchmarks/segmenter.sh adopt NAME   # NAME (recipe | long) becomes SEG: export, calibrate,
 #                                        # evaluate (then operating-point, lastmile)
+#   benchmarks/segmenter.sh evaluate     # (again) SEG's evaluation: segmenter.json, PNGs
 #   benchmarks/segmenter.sh speed        # per-frame inference time of both networks, one core
 #   benchmarks/segmenter.sh operating-point  # choose SEG's operating point on whole episodes of
 #                                        # training houses and record it in SEG (issue 18 item 3)
@@ -255,8 +256,9 @@ case "${1:-first}" in
   candidates) candidates ;;
   adopt) adopt "$2" ;;
   calibrate) calibrate ;;
+  evaluate) evaluate ;;
   operating-point) operating_point ;;
   lastmile) lastmile ;;
   speed) .venv/bin/python benchmarks/segmenter_speed.py --out "$OUT/segmenter_speed.json" ;;  # -> results/objectnav/segmenter_speed.json
-  *) sed -n 2,20p "$0"; exit 2 ;;
+  *) sed -n 2,21p "$0"; exit 2 ;;
 esac
