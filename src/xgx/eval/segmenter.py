@@ -460,8 +460,9 @@ def main(argv: list[str]) -> int:
         write_examples(Path(cfg.examples_png), frames, index, pred, title)
         result["examples_png"] = cfg.examples_png
     if cfg.reliability_png:
+        probs = "softmax" if segmenter.calibration is None else "calibrated softmax"
         title = (
-            f"validation houses, {len(frames)} frames {width}x{height}, softmax before threshold"
+            f"validation houses, {len(frames)} frames {width}x{height}, {probs} before threshold"
         )
         write_reliability(Path(cfg.reliability_png), calibration, title)
         result["reliability_png"] = cfg.reliability_png
