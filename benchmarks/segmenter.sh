@@ -18,6 +18,7 @@
 #                                        # starts, the exploit module's defaults, SEG's point
 #                                        # without its nearer look, then each goal_erode_px 0-3
 #                                        # (~1-2 min each with 2 jobs); who stopped per failure
+#   benchmarks/segmenter.sh lastmile-looks  # the same starts with SEG's point and a nearer look
 # CPU only, one torch thread unless THREADS says more; check `uptime` first: the machine is shared.
 set -euo pipefail
 export MUJOCO_GL=egl
@@ -248,6 +249,23 @@ lastmile() {
   done
 }
 
+# The nearer look (verify_steps, off at SEG's point: on the training-house episodes it did not
+# help) on the same 500 last-mile starts, at SEG's point otherwise: what it buys where the explorer
+# only turns on the spot (results/objectnav/segmenter_lastmile/learned_verify{5,10,20}.json and
+# their failure splits, learned_verify{5,10,20}_failures.json)
+lastmile_looks() {
+  local data=data/objectnav/val_lastmile_g6_500.json.gz
+  local common=(--dataset "$data" --episodes 500 --camera 128 --jobs 2 --json --no-progress --overwrite)
+  for v in 5 10 20; do
+    $XGX eval --agent exploit_lastmile_learned --agent-option checkpoint="$SEG" verify_steps=$v \
+      "${common[@]}" --out-dir runs/eval/segmenter_lastmile_learned_verify$v \
+      >results/objectnav/segmenter_lastmile/learned_verify$v.json
+    .venv/bin/python benchmarks/lastmile_failures.py \
+      runs/eval/segmenter_lastmile_learned_verify$v/episodes.jsonl \
+      --out results/objectnav/segmenter_lastmile/learned_verify${v}_failures.json >/dev/null
+  done
+}
+
 case "${1:-first}" in
   first) first_train; first_eval; thresholds ;;
   recipe) recipe "$2" ;;
@@ -259,6 +277,7 @@ case "${1:-first}" in
   evaluate) evaluate ;;
   operating-point) operating_point ;;
   lastmile) lastmile ;;
+  lastmile-looks) lastmile_looks ;;
   speed) .venv/bin/python benchmarks/segmenter_speed.py --out "$OUT/segmenter_speed.json" ;;  # -> results/objectnav/segmenter_speed.json
-  *) sed -n 2,21p "$0"; exit 2 ;;
+  *) sed -n 2,22p "$0"; exit 2 ;;
 esac
