@@ -19,6 +19,7 @@
 #                                        # without its nearer look, then each goal_erode_px 0-3
 #                                        # (~1-2 min each with 2 jobs); who stopped per failure
 #   benchmarks/segmenter.sh lastmile-looks  # the same starts with SEG's point and a nearer look
+#   benchmarks/segmenter.sh look-check   # the look on 300 more training-house episodes (~15 min)
 # CPU only, one torch thread unless THREADS says more; check `uptime` first: the machine is shared.
 set -euo pipefail
 export MUJOCO_GL=egl
@@ -266,6 +267,24 @@ lastmile_looks() {
   done
 }
 
+# The look again on a larger set of whole episodes in training houses than the sweep's: 300 of
+# houses 900050-900199 (2 each; no file that trained or tuned anything uses them, nor the
+# sweep), the shipped agent and SEG at its point, with and without a look of 10 steps ->
+# results/objectnav/segmenter_look_check/verify{0,10}.json. Not a choice by the sweep's rule (its
+# episodes are the sweep's own): the evidence on whether the look costs whole episodes anything.
+look_check() {
+  local data=data/objectnav/train_lookcheck_g6_150x2.json.gz
+  [ -f "$data" ] || $XGX dataset make --split train --houses 150 --episodes-per-house 2 \
+    --first-house 900050 --out "$data"
+  mkdir -p results/objectnav/segmenter_look_check
+  for v in 0 10; do
+    $XGX eval --agent policy --agent-option checkpoint=results/objectnav/xgx_cpu.pt exploit=true \
+      segmenter="$SEG" verify_steps=$v --dataset "$data" --camera 128 --jobs 2 --json \
+      --no-progress --overwrite --out-dir runs/eval/segmenter_look_check_verify$v \
+      >results/objectnav/segmenter_look_check/verify$v.json
+  done
+}
+
 case "${1:-first}" in
   first) first_train; first_eval; thresholds ;;
   recipe) recipe "$2" ;;
@@ -278,6 +297,7 @@ case "${1:-first}" in
   operating-point) operating_point ;;
   lastmile) lastmile ;;
   lastmile-looks) lastmile_looks ;;
+  look-check) look_check ;;
   speed) .venv/bin/python benchmarks/segmenter_speed.py --out "$OUT/segmenter_speed.json" ;;  # -> results/objectnav/segmenter_speed.json
-  *) sed -n 2,22p "$0"; exit 2 ;;
+  *) sed -n 2,23p "$0"; exit 2 ;;
 esac

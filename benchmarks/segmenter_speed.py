@@ -6,8 +6,9 @@ depend on the pixels or the weights), for the first segmenter's network (residua
 widths 16-32-64-96) and the recipe's (configs/segmenter_agent_views.yaml: widths 8-16-32-96,
 a one-convolution stem and one convolution per depth stage), each run two ways: `eager` (the
 network's modules called from Python) and `frozen` (a frozen TorchScript trace, what
-`LearnedSegmenter.from_checkpoint` runs on CPU: the same numbers bit for bit). Rounds of
-`--round` runs alternate between the four, so a change of the machine's load hits all alike.
+`LearnedSegmenter.from_checkpoint` runs on CPU: the same numbers bit for bit), and the shipped
+segmenter itself (`SEG`, loaded as every agent loads it: frozen, calibrated). Rounds of
+`--round` runs alternate between the five, so a change of the machine's load hits all alike.
 Wall and CPU times (`xgx.eval.segmenter.predict_times`); the median CPU time, what a frame costs
 one core whatever else runs, is held against the 5 ms budget.
 
@@ -32,6 +33,7 @@ from xgx.train.segmenter import TrainConfig
 from xgx.utils.config import load_yaml
 
 RECIPE = Path(__file__).parents[1] / "configs" / "segmenter_agent_views.yaml"
+SEG = "results/objectnav/segmenter_rednet_lite_128.pt"
 
 
 def main() -> None:
@@ -52,6 +54,7 @@ def main() -> None:
         for k, c in nets.items()
         for way in ("eager", "frozen")
     }
+    segmenters[f"shipped ({SEG}), as agents load it"] = LearnedSegmenter.from_checkpoint(SEG)
     rng = np.random.default_rng(0)
     rgb = rng.integers(0, 256, (16, 128, 128, 3), dtype=np.uint8)
     depth = rng.uniform(0.3, 6.0, (16, 128, 128)).astype(np.float32)

@@ -137,7 +137,7 @@ class LearnedSegmenter:
 
     `frozen` (what `from_checkpoint` sets): on CPU the network runs as a frozen TorchScript
     trace, one per input shape, made on first use: the same numbers bit for bit (tested), and
-    about a third less time per 128x128 frame on one core, where Python's per-module overhead
+    about a quarter less time per 128x128 frame on one core, where Python's per-module overhead
     is much of it (`results/objectnav/segmenter_speed.json`). For fixed weights only: a trace
     keeps the weights it was made with, so a segmenter around a network in training is not
     frozen.
