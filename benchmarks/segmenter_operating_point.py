@@ -55,11 +55,13 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import math
 import os
 import shlex
 import subprocess
 import sys
 import time
+from collections import Counter
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -68,6 +70,10 @@ from typing import Any
 FIRST_HOUSE = 900_000
 HOUSES, EPISODES_PER_HOUSE = 50, 2
 DATASET = "data/objectnav/train_oppoint_g6_50x2.json.gz"
+CONFIRM_FIRST_HOUSE, CONFIRM_HOUSES = 900_050, 150
+CONFIRM_DATASET = "data/objectnav/train_lookcheck_g6_150x2.json.gz"
+"""the confirmation's episodes (module docstring); `benchmarks/segmenter.sh look-check` made and
+used them first, to see whether the nearer look costs whole episodes anything"""
 SEGMENTER = "results/objectnav/segmenter_rednet_lite_128.pt"
 POLICY = "results/objectnav/xgx_cpu.pt"
 OUT = "results/objectnav/segmenter_operating_point.json"
@@ -300,13 +306,17 @@ def sweep(
     results: str = OUT,
     erosions: Sequence[int] = GOAL_ERODE_PX,
     verifies: Sequence[int] = VERIFY_STEPS,
+    confirm: Setup | None = None,
+    confirm_on: Mapping[str, Any] | None = None,
 ) -> dict[str, Any]:
     """Evaluate every point, then the best of them at each of `erosions` (`goal_erode_px`)
     that it does not have; then, if the best so far reads the goal evidence, it at each of
     `verifies` (`verify_steps`) and, if a nearer look wins, the evidence's stricter points again
-    at that look and erosion (a look makes a stricter confirmation cheaper); choose one of all: the
-    content of `OUT`. `chosen_on`: the episodes' facts (`dataset_facts`); each evaluation must
-    have run all of them."""
+    at that look and erosion (a look makes a stricter confirmation cheaper); choose one of all;
+    with `confirm` (the confirmation's setup, `confirm_on` its episodes' facts), the points tied
+    with it on success again on those episodes, the choice among them over both (`confirmed`):
+    the content of `OUT`. `chosen_on`: the episodes' facts (`dataset_facts`); each evaluation
+    must have run all of them."""
     points = list(points)
     rows = [evaluate_logged(point, setup, chosen_on, runner) for point in points]
     best = points[rows.index(choose(rows))]
@@ -330,6 +340,7 @@ def sweep(
         if looked.verify_steps != best_eroded.verify_steps:
             fourth = [p for p in stricter(evidence_grid(looked), looked) if p not in ran]
             rows += [evaluate_logged(point, setup, chosen_on, runner) for point in fourth]
+            ran += fourth
             later["evidence_again"] = {
                 "verify_steps": looked.verify_steps,
                 "goal_erode_px": looked.goal_erode_px,
@@ -337,7 +348,18 @@ def sweep(
                 "points": [p.name for p in fourth],
             }
     chosen = choose(rows)
-    return {
+    confirmation = None
+    if confirm is not None:
+        if confirm_on is None:
+            raise ValueError("sweep: confirm needs confirm_on, its episodes' facts")
+        confirmation = confirmed(ran, rows, confirm, confirm_on, runner)
+        if confirmation is not None:
+            chosen = confirmation["chosen_row"]
+    point = operating_point(chosen, chosen_on, command, results)
+    if confirmation is not None:
+        point["confirmed_on"] = dict(confirmation["on"])
+        point["episodes"] = chosen["episodes"]
+    report = {
         "command": command,
         "criterion": CRITERION,
         "ties": TIES,
@@ -357,7 +379,85 @@ def sweep(
         },
         "points": rows,
         "chosen": chosen["name"],
-        "operating_point": operating_point(chosen, chosen_on, command, results),
+        "operating_point": point,
+    }
+    if confirmation is not None:
+        report["confirmation"] = {k: v for k, v in confirmation.items() if k != "chosen_row"}
+    return report
+
+
+def finalists(ran: Sequence[Point], rows: Sequence[Mapping[str, Any]]) -> list[Point]:
+    """The points of `ran` (their rows `rows`, in order) whose success equals the best's (the
+    criterion's first key): what the confirmation decides between."""
+    best = choose([dict(r) for r in rows])["success"]
+    return [p for p, r in zip(ran, rows, strict=True) if r["success"] == best]
+
+
+def confirmed(
+    ran: Sequence[Point],
+    rows: Sequence[Mapping[str, Any]],
+    confirm: Setup,
+    confirm_on: Mapping[str, Any],
+    runner: Runner,
+) -> dict[str, Any] | None:
+    """The confirmation (module docstring): the `finalists` evaluated with `confirm`, each
+    pooled with its first row (`pool`), the best of those by `CRITERION` (`chosen_row`); None
+    when only one point has the best success."""
+    tied = finalists(ran, rows)
+    if len(tied) < 2:
+        return None
+    first = {r["name"]: r for r in rows}
+    again = [evaluate_logged(p, confirm, confirm_on, runner) for p in tied]
+    pooled = [pool(first[p.name], row) for p, row in zip(tied, again, strict=True)]
+    return {
+        "on": dict(confirm_on),
+        "finalists": [p.name for p in tied],
+        "points": again,
+        "pooled": pooled,
+        "chosen": choose(pooled)["name"],
+        "chosen_row": choose(pooled),
+    }
+
+
+def pool(a: Mapping[str, Any], b: Mapping[str, Any]) -> dict[str, Any]:
+    """One point's rows on two episode sets as one row over both: success and stops at a wrong
+    object from the pooled counts (Wilson intervals), SPL the pooled mean with the normal
+    interval of `xgx.task.metrics.mean_ci95` (each set's standard deviation recovered from its
+    interval), failures summed."""
+    from xgx.task import metrics
+
+    if a["name"] != b["name"]:
+        raise ValueError(f"pool: {a['name']} and {b['name']} are not the same point")
+    n1, n2 = int(a["episodes"]), int(b["episodes"])
+    n = n1 + n2
+    wins = round(a["success"] * n1) + round(b["success"] * n2)
+    success, s_lo, s_hi = metrics.wilson_ci95(wins, n)
+    wrong = int(a["stopped_at_wrong_object"]) + int(b["stopped_at_wrong_object"])
+    rate, w_lo, w_hi = metrics.wilson_ci95(wrong, n)
+    m1, m2 = float(a["spl"]), float(b["spl"])
+    mean = (n1 * m1 + n2 * m2) / n
+
+    def var(row: Mapping[str, Any], count: int) -> float:  # sample variance, from the interval
+        lo, hi = row["spl_ci95"]
+        return (((hi - lo) / 2) * math.sqrt(count) / 1.96) ** 2
+
+    squares = (n1 - 1) * var(a, n1) + n1 * m1**2 + (n2 - 1) * var(b, n2) + n2 * m2**2
+    half = 1.96 * math.sqrt(max(0.0, squares - n * mean**2) / (n - 1)) / math.sqrt(n)
+    failures = Counter(a.get("failures") or {})
+    failures.update(b.get("failures") or {})
+    return {
+        "name": a["name"],
+        **{f.name: a[f.name] for f in dataclasses.fields(Point)},
+        "episodes": n,
+        "success": success,
+        "success_ci95": [s_lo, s_hi],
+        "spl": mean,
+        "spl_ci95": [mean - half, mean + half],
+        "stopped_at_wrong_object": wrong,
+        "stopped_at_wrong_object_rate": rate,
+        "stopped_at_wrong_object_rate_ci95": [w_lo, w_hi],
+        "failures": dict(failures),
+        "out_dir": [a.get("out_dir"), b.get("out_dir")],
     }
 
 
@@ -379,8 +479,11 @@ def evaluate_logged(
     return row
 
 
-def dataset_command(path: str = DATASET) -> list[str]:
-    """The `xgx dataset make` of the default episodes (`FIRST_HOUSE`, module docstring)."""
+def dataset_command(
+    path: str = DATASET, first_house: int = FIRST_HOUSE, houses: int = HOUSES
+) -> list[str]:
+    """The `xgx dataset make` of the default episodes (`FIRST_HOUSE`, module docstring), or of
+    the confirmation's (`CONFIRM_FIRST_HOUSE`, `CONFIRM_HOUSES`)."""
     return [
         XGX,
         "dataset",
@@ -388,11 +491,11 @@ def dataset_command(path: str = DATASET) -> list[str]:
         "--split",
         "train",
         "--houses",
-        str(HOUSES),
+        str(houses),
         "--episodes-per-house",
         str(EPISODES_PER_HOUSE),
         "--first-house",
-        str(FIRST_HOUSE),
+        str(first_house),
         "--out",
         path,
     ]
@@ -475,6 +578,15 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--jobs", type=int, default=1, help="xgx eval --jobs of each point")
     parser.add_argument("--runs", default=RUNS, help="each point's xgx eval folder goes here")
+    parser.add_argument(
+        "--confirm-dataset",
+        default=CONFIRM_DATASET,
+        help="the confirmation's whole episodes of other training houses (default made on "
+        "first use)",
+    )
+    parser.add_argument(
+        "--no-confirm", action="store_true", help="choose on --dataset alone (no confirmation)"
+    )
     parser.add_argument("--out", default=OUT)
     parser.add_argument(
         "--write", action="store_true", help="record the chosen point in --segmenter"
@@ -484,15 +596,30 @@ def main(argv: list[str] | None = None) -> int:
         args.segmenter, args.policy, args.dataset, args.episodes, args.camera, args.seed,
         args.jobs, args.runs,
     )  # fmt: skip
-    if not Path(setup.dataset).exists():
-        if setup.dataset != DATASET:
-            raise SystemExit(f"{setup.dataset} does not exist")
-        subprocess.run(dataset_command(), check=True)
+    confirm = None
+    if not args.no_confirm:
+        confirm = dataclasses.replace(
+            setup, dataset=args.confirm_dataset, episodes=None, runs=f"{setup.runs}/confirm"
+        )
+    defaults = {
+        DATASET: dataset_command(),
+        CONFIRM_DATASET: dataset_command(CONFIRM_DATASET, CONFIRM_FIRST_HOUSE, CONFIRM_HOUSES),
+    }
+    for each in [setup, *([confirm] if confirm else [])]:
+        if not Path(each.dataset).exists():
+            if each.dataset not in defaults:
+                raise SystemExit(f"{each.dataset} does not exist")
+            subprocess.run(defaults[each.dataset], check=True)
     from xgx.perception.segmenter import load_checkpoint, write_operating_point
 
     others = {p: houses_of(p) for p in OTHER_TRAINING_DATA if Path(p).exists()}
     config = load_checkpoint(setup.segmenter)["config"]
     problems = held_out_problems(houses_of(setup.dataset), config, others)
+    if confirm is not None:
+        shared = houses_of(setup.dataset) & houses_of(confirm.dataset)
+        problems += held_out_problems(houses_of(confirm.dataset), config, others)
+        if shared:
+            problems.append(f"{confirm.dataset} shares houses {sorted(shared)[:3]} with it")
     if problems:
         raise SystemExit(
             f"{setup.dataset} cannot choose the operating point: {'; '.join(problems)}"
@@ -501,7 +628,10 @@ def main(argv: list[str] | None = None) -> int:
         ["python", "benchmarks/segmenter_operating_point.py", *(argv or sys.argv[1:])]
     )
     chosen_on = dataset_facts(setup)
-    report = sweep(grid(), setup, chosen_on, command, results=args.out)
+    confirm_on = None if confirm is None else dataset_facts(confirm)
+    report = sweep(
+        grid(), setup, chosen_on, command, results=args.out, confirm=confirm, confirm_on=confirm_on
+    )
     report["operating_point"]["date"] = time.strftime("%Y-%m-%dT%H:%M:%S")
     report["written"] = bool(args.write)
     from xgx.utils.runs import write_json

@@ -440,6 +440,95 @@ def test_the_third_stage_looks_nearer_then_the_evidence_again(seg: Path) -> None
     assert len(calls) == 1 and "then_verify_steps" not in report["grid"]
 
 
+def test_the_confirmation_decides_between_the_points_tied_on_success(seg: Path) -> None:
+    """The points with the best success again on the confirmation's episodes, the choice among
+    them over both sets (pooled counts and SPL); one best point: no confirmation."""
+    points = sweep.grid()[:4]
+    names = [p.name for p in points]
+    chosen_on = {"dataset": "d.json.gz", "dataset_sha256": "0" * 64, "episodes": 100}
+    confirm_on = {"dataset": "c.json.gz", "dataset_sha256": "1" * 64, "episodes": 300}
+    confirm = dataclasses.replace(sweep.Setup(), dataset="c.json.gz", runs="r/confirm")
+    first = {n: fake_summary(*v) for n, v in zip(names, [
+        (0.93, 0.43, 0), (0.90, 0.50, 0), (0.93, 0.44, 0), (0.93, 0.42, 1),
+    ], strict=True)}  # fmt: skip
+    second = {
+        names[0]: fake_summary(0.90, 0.41, 3, n=300),
+        names[2]: fake_summary(0.89, 0.45, 2, n=300),  # the best at 100, not over 400
+        names[3]: fake_summary(0.91, 0.40, 1, n=300),
+    }
+    calls: list[list[str]] = []
+
+    def run(argv: list[str]) -> dict[str, Any]:
+        calls.append(argv)
+        out = Path(argv[argv.index("--out-dir") + 1])
+        return (second if out.parent.name == "confirm" else first)[out.name]
+
+    report = sweep.sweep(
+        points, sweep.Setup(), chosen_on, "cmd", run, erosions=(), verifies=(),
+        confirm=confirm, confirm_on=confirm_on,
+    )  # fmt: skip
+    again = [c for c in calls if "c.json.gz" in c]
+    assert [Path(c[c.index("--out-dir") + 1]).as_posix() for c in again] == [
+        f"r/confirm/{names[i]}" for i in (0, 2, 3)
+    ]  # the three at 0.93, not the one at 0.90
+    conf = report["confirmation"]
+    assert conf["finalists"] == [names[0], names[2], names[3]] and conf["on"] == confirm_on
+    pooled = {r["name"]: r for r in conf["pooled"]}
+    assert pooled[names[3]]["episodes"] == 400
+    assert pooled[names[3]]["success"] == pytest.approx((93 + 273) / 400)
+    assert pooled[names[2]]["success"] == pytest.approx((93 + 267) / 400)
+    assert pooled[names[0]]["success"] == pytest.approx((93 + 270) / 400)
+    assert pooled[names[3]]["spl"] == pytest.approx((100 * 0.42 + 300 * 0.40) / 400)
+    assert pooled[names[3]]["stopped_at_wrong_object"] == 2
+    assert report["chosen"] == conf["chosen"] == names[3]
+    point = check_operating_point(report["operating_point"])
+    assert {k: point[k] for k in OPERATING_POINT_SETTINGS} == points[3].settings()
+    assert point["chosen_on"] == chosen_on and point["confirmed_on"] == confirm_on
+    assert (point["episodes"], point["success"]) == (400, pooled[names[3]]["success"])
+    write_operating_point(seg, report["operating_point"])
+    assert read_operating_point(seg) == report["operating_point"]
+    assert sweep.json.loads(sweep.json.dumps(report)) == report  # plain JSON
+    # one point alone at the best success: nothing to confirm
+    first[names[1]] = fake_summary(0.95, 0.3, 0)
+    calls.clear()
+    report = sweep.sweep(
+        points, sweep.Setup(), chosen_on, "cmd", run, erosions=(), verifies=(),
+        confirm=confirm, confirm_on=confirm_on,
+    )  # fmt: skip
+    assert len(calls) == 4 and "confirmation" not in report and report["chosen"] == names[1]
+    assert "confirmed_on" not in report["operating_point"]
+
+
+def test_pooling_two_episode_sets_is_the_summary_of_all_their_episodes() -> None:
+    """`pool` from two summaries equals the metrics of the concatenated episodes."""
+    from xgx.task import metrics
+
+    rng = np.random.default_rng(0)
+    point = sweep.grid()[0]
+
+    def row(success: np.ndarray, spl: np.ndarray, wrong: int) -> dict[str, Any]:
+        k, n = int(success.sum()), len(success)
+        m, lo, hi = metrics.mean_ci95(spl.tolist())
+        summary = {
+            "episodes": n, "success": k / n, "success_ci95": list(metrics.wilson_ci95(k, n)[1:]),
+            "spl": m, "spl_ci95": [lo, hi], "failures": {"stopped_at_wrong_object": wrong},
+        }  # fmt: skip
+        return sweep.row_of(point, summary)
+
+    s1, s2 = rng.random(100) < 0.9, rng.random(300) < 0.85
+    spl1, spl2 = np.where(s1, rng.random(100), 0.0), np.where(s2, rng.random(300), 0.0)
+    pooled = sweep.pool(row(s1, spl1, 1), row(s2, spl2, 2))
+    both_s, both_spl = np.concatenate([s1, s2]), np.concatenate([spl1, spl2])
+    assert pooled["success"] == both_s.mean() and pooled["episodes"] == 400
+    assert pooled["success_ci95"] == list(metrics.wilson_ci95(int(both_s.sum()), 400)[1:])
+    m, lo, hi = metrics.mean_ci95(both_spl.tolist())
+    assert pooled["spl"] == pytest.approx(m, abs=1e-12)
+    assert pooled["spl_ci95"] == pytest.approx([lo, hi], abs=1e-12)
+    assert pooled["stopped_at_wrong_object"] == 3 and pooled["name"] == point.name
+    with pytest.raises(ValueError, match="not the same point"):
+        sweep.pool(row(s1, spl1, 1), {**row(s2, spl2, 2), "name": "other"})
+
+
 def test_the_agent_erodes_the_mask_as_its_point_says(
     seg: Path, robot: RobotSpec, policy: Any
 ) -> None:
@@ -483,6 +572,19 @@ def test_the_episodes_are_held_out() -> None:
     assert cmd[cmd.index("--first-house") + 1] == str(sweep.FIRST_HOUSE)
     assert cmd[cmd.index("--split") + 1] == "train" and cmd[-1] == sweep.DATASET
     assert sweep.DATASET.endswith(f"_{sweep.HOUSES}x{sweep.EPISODES_PER_HOUSE}.json.gz")
+    # the confirmation's: other training houses, named after them
+    cmd = sweep.dataset_command(
+        sweep.CONFIRM_DATASET, sweep.CONFIRM_FIRST_HOUSE, sweep.CONFIRM_HOUSES
+    )
+    assert cmd[cmd.index("--first-house") + 1] == str(sweep.CONFIRM_FIRST_HOUSE)
+    assert cmd[-1] == sweep.CONFIRM_DATASET
+    assert sweep.CONFIRM_DATASET.endswith(
+        f"_{sweep.CONFIRM_HOUSES}x{sweep.EPISODES_PER_HOUSE}.json.gz"
+    )
+    confirm = set(
+        range(sweep.CONFIRM_FIRST_HOUSE, sweep.CONFIRM_FIRST_HOUSE + sweep.CONFIRM_HOUSES)
+    )
+    assert not confirm & houses and sweep.held_out_problems(confirm, recipe, demos) == []
 
 
 def test_the_results_file_is_the_one_segmenter_sh_names() -> None:
