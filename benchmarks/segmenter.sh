@@ -20,6 +20,7 @@
 #                                        # (~1-2 min each with 2 jobs); who stopped per failure
 #   benchmarks/segmenter.sh lastmile-looks  # the same starts with SEG's point and a nearer look
 #   benchmarks/segmenter.sh look-check   # the look on 300 more training-house episodes (~15 min)
+#   benchmarks/segmenter.sh runtime-check  # onnxruntime against torchscript, per episode (~15 min)
 # CPU only, one torch thread unless THREADS says more; check `uptime` first: the machine is shared.
 set -euo pipefail
 export MUJOCO_GL=egl
@@ -196,10 +197,12 @@ adopt() {  # recipe | long
 
 # The operating point of $SEG (issue 18 item 3; benchmarks/segmenter_operating_point.py, whose
 # docstring has the grid, the criterion and why houses 900000-900049): 18 points, then the
-# best of them with the mask eroded by 1, 2 and 3 pixels (goal_erode_px), each an
-# `xgx eval --agent policy` of results/objectnav/xgx_cpu.pt with the exploit module and the
-# segmenter on 100 whole episodes (made on first use: data/objectnav/train_oppoint_g6_50x2.json.gz),
-# resumed point by point under runs/segmenter_operating_point/. The chosen point is recorded in
+# best of them with the mask eroded by 1, 2 and 3 pixels (goal_erode_px) and with a nearer look,
+# each an `xgx eval --agent policy` of results/objectnav/xgx_cpu.pt with the exploit module and
+# the segmenter on 100 whole episodes (made on first use: data/objectnav/train_oppoint_g6_50x2.json.gz);
+# then the points tied with the best on success again on 300 whole episodes of houses
+# 900050-900199 (data/objectnav/train_lookcheck_g6_150x2.json.gz, the look-check's), chosen
+# over all 400; resumed point by point under runs/segmenter_operating_point/. The chosen point is recorded in
 # $SEG (weights untouched), so `--agent policy segmenter=$SEG` runs at it by default; a later
 # export_seg (new weights) or calibrate (new probabilities) leaves a file without one, and this
 # stage is to be run again.
@@ -285,6 +288,40 @@ look_check() {
   done
 }
 
+# The network's runtimes side by side on whole evaluations (the default became onnxruntime):
+# the 500 last-mile starts of `lastmile` and XGX (c) on the 400 validation episodes of the
+# benchmark, each run with segmenter_runtime=onnxruntime at the point both ran before it (3
+# frames at 0.8, no erosion, no look; every setting explicit, so the point SEG records does not
+# enter), their records compared with those of the same evaluations run as torchscript, the
+# default then: results/objectnav/segmenter_runtime/{lastmile,scale_c}_torchscript_episodes.jsonl.gz
+# (copies of the committed runs' records; README.md there) ->
+# results/objectnav/segmenter_runtime/{lastmile,scale_c}_onnxruntime_episodes.jsonl.gz and
+# {lastmile,scale_c}_same.json (benchmarks/compare_episodes.py; traces left out). ~15 min
+runtime_check() {
+  local out=results/objectnav/segmenter_runtime
+  local point=(threshold=0.5 min_component_pixels=0 goal_evidence=true confirm_frames=3
+    confirm_probability=0.8 verify_steps=0 goal_erode_px=0)
+  mkdir -p "$out"
+  $XGX eval --agent exploit_lastmile_learned --agent-option checkpoint="$SEG" \
+    segmenter_runtime=onnxruntime "${point[@]}" --dataset data/objectnav/val_lastmile_g6_500.json.gz \
+    --episodes 500 --camera 128 --jobs 2 --json --no-progress --overwrite \
+    --out-dir runs/eval/segmenter_runtime_lastmile_onnxruntime >"$out/lastmile_onnxruntime.json"
+  gzip -c runs/eval/segmenter_runtime_lastmile_onnxruntime/episodes.jsonl \
+    >"$out/lastmile_onnxruntime_episodes.jsonl.gz"
+  $XGX eval --agent policy --agent-option \
+    checkpoint=results/objectnav/stop_owner/scale/xgx_exploit_behaviour_s0/latest.pt exploit=true \
+    exploit_rules=clear_line segmenter="$SEG" segmenter_runtime=onnxruntime "${point[@]}" \
+    --dataset data/objectnav/val_g6_100x4.json.gz --episodes 400 --jobs 2 --camera 128 \
+    --no-progress --overwrite --out-dir runs/eval/segmenter_runtime_scale_c_onnxruntime --json \
+    >"$out/scale_c_onnxruntime.json"
+  gzip -c runs/eval/segmenter_runtime_scale_c_onnxruntime/episodes.jsonl \
+    >"$out/scale_c_onnxruntime_episodes.jsonl.gz"
+  for run in lastmile scale_c; do
+    .venv/bin/python benchmarks/compare_episodes.py "$out/${run}_torchscript_episodes.jsonl.gz" \
+      "$out/${run}_onnxruntime_episodes.jsonl.gz" --ignore trace >"$out/${run}_same.json"
+  done
+}
+
 case "${1:-first}" in
   first) first_train; first_eval; thresholds ;;
   recipe) recipe "$2" ;;
@@ -298,6 +335,7 @@ case "${1:-first}" in
   lastmile) lastmile ;;
   lastmile-looks) lastmile_looks ;;
   look-check) look_check ;;
+  runtime-check) runtime_check ;;
   speed) .venv/bin/python benchmarks/segmenter_speed.py --out "$OUT/segmenter_speed.json" ;;  # -> results/objectnav/segmenter_speed.json
-  *) sed -n 2,23p "$0"; exit 2 ;;
+  *) sed -n 2,24p "$0"; exit 2 ;;
 esac

@@ -4,13 +4,16 @@
 step) with one torch thread, on random 128x128 frames (a convolution network's time does not
 depend on the pixels or the weights), for the first segmenter's network (residual-block stem,
 widths 16-32-64-96) and the recipe's (configs/segmenter_agent_views.yaml: widths 8-16-32-96,
-a one-convolution stem and one convolution per depth stage), each run two ways: `eager` (the
-network's modules called from Python) and `frozen` (a frozen TorchScript trace, what
-`LearnedSegmenter.from_checkpoint` runs on CPU: the same numbers bit for bit), and the shipped
-segmenter itself (`SEG`, loaded as every agent loads it: frozen, calibrated). Rounds of
-`--round` runs alternate between the five, so a change of the machine's load hits all alike.
-Wall and CPU times (`xgx.eval.segmenter.predict_times`); the median CPU time, what a frame costs
-one core whatever else runs, is held against the 5 ms budget.
+a one-convolution stem and one convolution per depth stage), each run by every runtime of
+`xgx.perception.segmenter.RUNTIMES`: `eager` (the network's modules called from Python),
+`torchscript` (a frozen TorchScript trace: the same numbers bit for bit) and `onnxruntime` (the
+network exported to ONNX and run by ONNX Runtime on one thread, what
+`LearnedSegmenter.from_checkpoint` runs on CPU by default: logits within float rounding), and
+the shipped segmenter itself (`SEG`, loaded as every agent loads it: calibrated, `onnxruntime`;
+and again with `segmenter_runtime=torchscript`, the default before). Rounds of `--round` runs alternate between them all, so
+a change of the machine's load hits all alike. Wall and CPU times
+(`xgx.eval.segmenter.predict_times`); the median CPU time, what a frame costs one core whatever
+else runs, is held against the 5 ms budget.
 
     .venv/bin/python benchmarks/segmenter_speed.py --out results/objectnav/segmenter_speed.json
 """
@@ -22,18 +25,27 @@ import json
 import os
 import platform
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import torch
 
 from xgx.eval.segmenter import predict_times, timing_summary
 from xgx.perception.model import ModelConfig, RedNetLite, num_parameters
-from xgx.perception.segmenter import LearnedSegmenter
+from xgx.perception.segmenter import RUNTIMES, LearnedSegmenter
 from xgx.train.segmenter import TrainConfig
 from xgx.utils.config import load_yaml
 
 RECIPE = Path(__file__).parents[1] / "configs" / "segmenter_agent_views.yaml"
 SEG = "results/objectnav/segmenter_rednet_lite_128.pt"
+
+
+def onnxruntime_version() -> str | None:
+    try:
+        import onnxruntime
+    except ImportError:
+        return None
+    return str(onnxruntime.__version__)
 
 
 def main() -> None:
@@ -50,11 +62,14 @@ def main() -> None:
         "recipe (conv stem and depth stages, 8-16-32-96)": load_yaml(TrainConfig, RECIPE).model,
     }
     segmenters = {
-        f"{k}, {way}": LearnedSegmenter(RedNetLite(c), (128, 128), frozen=way == "frozen")
+        f"{k}, {runtime}": LearnedSegmenter(RedNetLite(c), (128, 128), runtime=runtime)
         for k, c in nets.items()
-        for way in ("eager", "frozen")
+        for runtime in RUNTIMES
     }
     segmenters[f"shipped ({SEG}), as agents load it"] = LearnedSegmenter.from_checkpoint(SEG)
+    segmenters[f"shipped ({SEG}), torchscript"] = LearnedSegmenter.from_checkpoint(
+        SEG, runtime="torchscript"
+    )
     rng = np.random.default_rng(0)
     rgb = rng.integers(0, 256, (16, 128, 128, 3), dtype=np.uint8)
     depth = rng.uniform(0.3, 6.0, (16, 128, 128)).astype(np.float32)
@@ -63,11 +78,12 @@ def main() -> None:
     for _ in range(-(-args.runs // args.round)):
         for name, seg in segmenters.items():
             times[name].append(predict_times(seg, rgb, depth, args.round, warmup=5))
-    out = {
+    out: dict[str, Any] = {
         "command": "benchmarks/segmenter.sh speed",
         "frame": "128x128",
         "cpu": platform.processor() or platform.machine(),
         "torch": torch.__version__,
+        "onnxruntime": onnxruntime_version(),
         "load_average_before": [round(v, 2) for v in before],
         "load_average_after": [round(v, 2) for v in os.getloadavg()],
         "networks": {},
@@ -77,7 +93,7 @@ def main() -> None:
         summary = timing_summary(wall, cpu, args.budget_ms)
         out["networks"][name] = {
             "model": {**vars(seg.model.cfg), "widths": list(seg.model.cfg.widths)},
-            "frozen": seg.frozen,
+            "runtime": seg.runtime,
             "parameters": num_parameters(seg.model),
             **summary,
         }

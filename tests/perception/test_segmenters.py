@@ -121,16 +121,17 @@ def test_learned_goal_probability_is_the_goal_class_softmax() -> None:
 
 
 def test_a_checkpoints_network_runs_frozen_with_the_same_numbers(tmp_path: Path) -> None:
-    """`from_checkpoint` runs the network as a frozen trace on CPU (one per input shape): the
-    probabilities bit for bit those of the eager network; a segmenter around a network that may
-    still train is not frozen."""
+    """`runtime="torchscript"` runs the network as a frozen trace on CPU (one per input shape):
+    the probabilities bit for bit those of the eager network; a segmenter around a network that
+    may still train is not frozen."""
     import torch
 
     train(tiny_config(2), tiny_frames(), None, tmp_path)
-    frozen = LearnedSegmenter.from_checkpoint(tmp_path / "latest.pt")
-    eager = LearnedSegmenter.from_checkpoint(tmp_path / "latest.pt")
-    eager.frozen = False
-    assert frozen.frozen and not LearnedSegmenter(frozen.model, frozen.input_hw).frozen
+    frozen = LearnedSegmenter.from_checkpoint(tmp_path / "latest.pt", runtime="torchscript")
+    eager = LearnedSegmenter.from_checkpoint(tmp_path / "latest.pt", runtime="eager")
+    assert frozen.frozen and frozen.runtime == "torchscript" and not eager.frozen
+    assert not LearnedSegmenter(frozen.model, frozen.input_hw).frozen
+    assert LearnedSegmenter(frozen.model, frozen.input_hw, frozen=True).runtime == "torchscript"
     rng = np.random.default_rng(1)
     h, w = frozen.input_hw
     for batch in (1, 1, 3):
@@ -140,3 +141,44 @@ def test_a_checkpoints_network_runs_frozen_with_the_same_numbers(tmp_path: Path)
         assert np.array_equal(frozen.predict_batch(rgb, depth), eager.predict_batch(rgb, depth))
     assert sorted(frozen._traces) == [(1, 3, h, w), (3, 3, h, w)]  # made once per shape
     assert not eager._traces
+
+
+def test_onnx_runtime_gives_the_eager_networks_numbers_within_float_rounding(
+    tmp_path: Path,
+) -> None:
+    """`runtime="onnxruntime"`: the network exported to ONNX once per input shape and run by ONNX
+    Runtime; logits within 1e-4 of the eager network's, the same labels on random frames, the
+    calibration applied after it as after the others; an unknown runtime is a one-line error,
+    and so is a runtime for an external segmenter."""
+    import torch
+
+    from xgx.perception.segmenter import DEFAULT_RUNTIME, to_tensors
+
+    train(tiny_config(2), tiny_frames(), None, tmp_path)
+    path = tmp_path / "latest.pt"
+    onnx = LearnedSegmenter.from_checkpoint(path)  # the default
+    eager = LearnedSegmenter.from_checkpoint(path, runtime="eager")
+    assert onnx.runtime == "onnxruntime" == DEFAULT_RUNTIME and onnx.frozen
+    rng = np.random.default_rng(2)
+    h, w = onnx.input_hw
+    for batch in (1, 2, 1):
+        rgb = rng.integers(0, 256, (batch, h, w, 3), dtype=np.uint8)
+        depth = rng.uniform(0.0, 6.0, (batch, h, w)).astype(np.float32)
+        r, d = to_tensors(rgb, depth)
+        with torch.no_grad():
+            got, want = onnx.network(r, d), eager.network(r, d)
+        assert got.shape == want.shape and got.dtype == torch.float32
+        assert torch.allclose(got, want, atol=1e-4, rtol=0)
+        assert torch.allclose(
+            onnx.probabilities(rgb, depth), eager.probabilities(rgb, depth), atol=1e-5
+        )
+        assert np.array_equal(onnx.predict_batch(rgb, depth), eager.predict_batch(rgb, depth))
+    assert sorted(onnx._traces) == [(1, 3, h, w), (2, 3, h, w)]
+    with pytest.raises(
+        ValueError,
+        match="segmenter runtime must be one of eager, torchscript, onnxruntime; got 'tvm'",
+    ):
+        load_segmenter(str(path), runtime="tvm")
+    assert isinstance(load_segmenter(str(path), runtime="onnxruntime"), LearnedSegmenter)
+    with pytest.raises(ValueError, match="applies to a .pt checkpoint only"):
+        load_segmenter("test_segmenters:make_fake_segmenter", runtime="onnxruntime")

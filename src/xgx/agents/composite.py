@@ -431,11 +431,14 @@ def exploit_lastmile_learned(
     segmenter: str | None = None,
     threshold: float | None = None,
     min_component_pixels: int | None = None,
+    segmenter_runtime: str | None = None,
     **options: Any,
 ) -> Any:
     """`--agent exploit_lastmile_learned`: `exploit_lastmile` whose goal mask comes from
     `segmenter.predict(rgb, depth)`. Options: `checkpoint=PATH.pt` (the learned segmenter) or
-    `segmenter=module:factory` (an external one, `xgx.perception.external`), `threshold`
+    `segmenter=module:factory` (an external one, `xgx.perception.external`),
+    `segmenter_runtime` (how the checkpoint's network runs on CPU: `eager`, `torchscript` or
+    `onnxruntime`, the default; `xgx.perception.segmenter.LearnedSegmenter`), `threshold`
     (confidence), `min_component_pixels` (drop smaller regions of the learned mask), and every
     option of `exploit_lastmile`. With goal evidence (the default) the learned segmenter's
     per-pixel probabilities feed the evidence; `threshold` and `min_component_pixels` shape its
@@ -456,7 +459,7 @@ def exploit_lastmile_learned(
         lastmile_option_types(),
         "exploit_lastmile_learned",
     )
-    goal_source = load_segmenter(spec, threshold, min_component_pixels)
+    goal_source = load_segmenter(spec, threshold, min_component_pixels, runtime=segmenter_runtime)
     point = effective_operating_point(
         goal_source,
         {"threshold": threshold, "min_component_pixels": min_component_pixels, **given},

@@ -29,6 +29,7 @@ from xgx.exploit.handover import HandoverPreset, module_fields
 from xgx.exploit.handover import handover as handover_configs
 from xgx.exploit.module import ExploitConfig, ExploitRules
 from xgx.perception.interface import Segmenter
+from xgx.perception.segmenter import Runtime as SegmenterRuntime
 from xgx.policy.actor_critic import RecurrentActorCritic
 from xgx.policy.objectnav_net import PolicyConfig, build_objectnav_policy
 from xgx.policy.stop import (
@@ -214,6 +215,7 @@ def policy_agent(
     convert_stop: bool = False,
     threads: int = 1,
     segmenter: str | None = None,
+    segmenter_runtime: SegmenterRuntime | None = None,
     threshold: float | None = None,
     min_component_pixels: int | None = None,
     goal_evidence: bool | None = None,
@@ -238,7 +240,9 @@ def policy_agent(
     environment gains nothing from more, and several evaluations side by side lose a lot),
     `segmenter` (with `exploit`: the switch and the exploit module see the goal through this
     learned segmenter checkpoint, or an external `module:factory`, instead of the simulator's
-    labels), its operating point (`xgx.perception.segmenter`): `threshold` and
+    labels; `segmenter_runtime`: how its network runs on CPU, `eager`, `torchscript` or
+    `onnxruntime` (the default), `xgx.perception.segmenter.LearnedSegmenter`), its operating
+    point (`xgx.perception.segmenter`): `threshold` and
     `min_component_pixels` (the labels, as `xgx segmenter eval`), `goal_evidence` (false: act on
     each frame's segmenter pixels as they come, `xgx.exploit.evidence`), `confirm_frames` and
     `confirm_probability` (the goal evidence's), `verify_steps` (the nearer look at an
@@ -282,7 +286,7 @@ def policy_agent(
     explorer = PolicyExplorer(policy, deterministic=deterministic, seed=seed)
     explorer.stop_owner = owner
     if not exploit:
-        if segmenter is not None:
+        if segmenter is not None or segmenter_runtime is not None:
             raise ValueError(
                 "--agent policy: segmenter= needs exploit=true (only the switch sees it)"
             )
@@ -301,7 +305,9 @@ def policy_agent(
     if segmenter is not None:
         from xgx.perception.external import load_segmenter
 
-        goal_source = load_segmenter(segmenter, threshold, min_component_pixels)
+        goal_source = load_segmenter(
+            segmenter, threshold, min_component_pixels, runtime=segmenter_runtime
+        )
         point = effective_operating_point(goal_source, given)
         evidence = {k: point[k] for k in EVIDENCE_SETTINGS}
         goal_erode_px = point["goal_erode_px"]

@@ -351,6 +351,8 @@ def evaluate_into(
     facts["handover"] = getattr(agent, "handover", None)
     # the learned segmenter's operating point as run (`xgx.perception.segmenter`; None: none)
     facts["operating_point"] = getattr(agent, "operating_point", None)
+    # how a learned segmenter's network ran (`xgx.perception.segmenter.RUNTIMES`; None: none)
+    facts["segmenter_runtime"] = getattr(getattr(agent, "segmenter", None), "runtime", None)
     jsonl_path = run.path / "episodes.jsonl"
     done: list[dict[str, Any]] = []
     if run.resume is not None and (run.path / "config.yaml").exists():

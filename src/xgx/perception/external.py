@@ -34,7 +34,7 @@ from typing import Any
 import numpy as np
 
 from xgx.perception.labels import OTHER
-from xgx.perception.segmenter import LearnedSegmenter, Segmenter
+from xgx.perception.segmenter import LearnedSegmenter, Segmenter, check_runtime
 from xgx.task.spec import CATEGORY_ID
 
 COCO_TO_OBJECTNAV: dict[str, str] = {
@@ -96,17 +96,24 @@ def load_segmenter(
     spec: str,
     threshold: float | None = None,
     min_component_pixels: int | None = None,
+    runtime: str | None = None,
     **kwargs: Any,
 ) -> Segmenter:
     """A learned-segmenter checkpoint (`path.pt`, with its `threshold` and
-    `min_component_pixels`; None: the checkpoint's operating point, else 0.5 and 0,
+    `min_component_pixels`; None: the checkpoint's operating point, else 0.5 and 0; its network
+    run by `runtime`, None: the default, `xgx.perception.segmenter.RUNTIMES`;
     `LearnedSegmenter.from_checkpoint`) or a factory `module:function(**kwargs)` (which has no
-    checkpoint: the two do not apply to it)."""
+    checkpoint: the three do not apply to it, and a `runtime` given is an error)."""
     if spec.endswith(".pt"):
-        return LearnedSegmenter.from_checkpoint(spec, threshold, min_component_pixels)
+        run = None if runtime is None else check_runtime(runtime)
+        return LearnedSegmenter.from_checkpoint(spec, threshold, min_component_pixels, runtime=run)
     module, sep, attr = spec.partition(":")
     if not sep:
         raise ValueError(f"segmenter {spec!r} is neither a .pt checkpoint nor module:factory")
+    if runtime is not None:
+        raise ValueError(
+            f"segmenter {spec}: a runtime ({runtime}) applies to a .pt checkpoint only"
+        )
     made: Segmenter = getattr(importlib.import_module(module), attr)(**kwargs)
     if not callable(getattr(made, "predict", None)):
         raise TypeError(f"{spec} returned {type(made).__name__}, which has no predict(rgb, depth)")

@@ -29,7 +29,7 @@ import io
 import warnings
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 import scipy.ndimage
@@ -125,6 +125,71 @@ def drop_small_components(semantic: np.ndarray, min_pixels: int) -> np.ndarray:
     return out
 
 
+Runtime = Literal["eager", "torchscript", "onnxruntime"]
+RUNTIMES: tuple[Runtime, ...] = ("eager", "torchscript", "onnxruntime")
+"""how a learned segmenter's network runs on CPU (`LearnedSegmenter`)"""
+
+DEFAULT_RUNTIME: Runtime = "onnxruntime"
+"""the runtime of a segmenter loaded from a checkpoint unless one is asked for: the fastest on
+CPU, and it gave the same record for every episode as `torchscript` (the default before it) on
+the evaluations checked (docs/perception.md, "The network")"""
+
+
+def check_runtime(runtime: str) -> Runtime:
+    """`runtime` if it is one of `RUNTIMES`, else ValueError (one line)."""
+    if runtime not in RUNTIMES:
+        raise ValueError(f"segmenter runtime must be one of {', '.join(RUNTIMES)}; got {runtime!r}")
+    return runtime
+
+
+def torchscript_trace(model: RedNetLite, rgb: torch.Tensor, depth_m: torch.Tensor) -> Any:
+    """`model` frozen as a TorchScript trace for the shapes of `rgb` and `depth_m`."""
+    with torch.no_grad(), warnings.catch_warnings():
+        # the shape checks of `forward` hold for this shape: the trace may fix them
+        warnings.simplefilter("ignore", torch.jit.TracerWarning)
+        # torch 2.13 warns that jit is deprecated; torch.export's module, measured beside it,
+        # gains nothing over the eager network
+        warnings.simplefilter("ignore", DeprecationWarning)
+        return torch.jit.freeze(torch.jit.trace(model, (rgb, depth_m)).eval())
+
+
+class OnnxNetwork:
+    """`model` exported to ONNX for the shapes of `rgb` and `depth_m` (in memory) and run by an
+    ONNX Runtime session on one thread (intra- and inter-op: the machine's other core is the
+    simulator's): called like the model, on CPU tensors, it returns the logits as a tensor."""
+
+    def __init__(self, model: RedNetLite, rgb: torch.Tensor, depth_m: torch.Tensor) -> None:
+        try:
+            import onnxruntime
+        except ImportError as exc:  # an install without the package
+            raise RuntimeError(
+                "segmenter runtime onnxruntime needs the onnxruntime and onnx packages"
+            ) from exc
+        buffer = io.BytesIO()
+        with torch.no_grad(), warnings.catch_warnings():
+            warnings.simplefilter("ignore", torch.jit.TracerWarning)
+            warnings.simplefilter("ignore", DeprecationWarning)
+            # the TorchScript exporter writes to a file object too (its stub names paths only)
+            torch.onnx.export(
+                model, (rgb, depth_m), buffer,  # type: ignore[arg-type]
+                input_names=["rgb", "depth"], output_names=["logits"], dynamo=False,
+            )  # fmt: skip
+        options = onnxruntime.SessionOptions()
+        options.intra_op_num_threads = 1
+        options.inter_op_num_threads = 1
+        options.log_severity_level = 3  # errors only
+        self.session = onnxruntime.InferenceSession(
+            buffer.getvalue(), options, providers=["CPUExecutionProvider"]
+        )
+
+    def __call__(self, rgb: torch.Tensor, depth_m: torch.Tensor) -> torch.Tensor:
+        feeds = {
+            "rgb": np.ascontiguousarray(rgb.numpy()),
+            "depth": np.ascontiguousarray(depth_m.numpy()),
+        }
+        return torch.from_numpy(self.session.run(["logits"], feeds)[0])
+
+
 class LearnedSegmenter:
     """RGB-D network -> category ids; pixels whose top probability is below `threshold` are -1,
     and so are regions smaller than `min_component_pixels` (0: keep all). `calibration`
@@ -135,12 +200,18 @@ class LearnedSegmenter:
     nearest for depth) and the mask is resized back (nearest). `operating_point`: the one its
     checkpoint records (None: none, or not loaded from a checkpoint).
 
-    `frozen` (what `from_checkpoint` sets): on CPU the network runs as a frozen TorchScript
-    trace, one per input shape, made on first use: the same numbers bit for bit (tested), and
-    about a quarter less time per 128x128 frame on one core, where Python's per-module overhead
-    is much of it (`results/objectnav/segmenter_speed.json`). For fixed weights only: a trace
-    keeps the weights it was made with, so a segmenter around a network in training is not
-    frozen.
+    `runtime` (`RUNTIMES`), how the network runs on CPU (on CUDA always eager):
+    - `eager`: the PyTorch module as it is (the default of a segmenter around a network in
+      training: the others keep the weights they were made with);
+    - `torchscript`: a frozen TorchScript trace, one per input shape, made on first use: the
+      same numbers bit for bit (tested) and about a quarter less time per 128x128 frame on one
+      core, where Python's per-module overhead is much of it;
+    - `onnxruntime` (what `from_checkpoint` sets by default, `DEFAULT_RUNTIME`): the network
+      exported to ONNX (in memory, one per input shape, on first use) and run by ONNX Runtime
+      on one thread: about 40% less time than `torchscript`
+      (`results/objectnav/segmenter_speed.json`), logits within about 1e-5 of the eager ones
+      rather than bit for bit (tested against them).
+    `frozen=True` is the older spelling of `runtime="torchscript"`.
     """
 
     def __init__(
@@ -153,10 +224,13 @@ class LearnedSegmenter:
         operating_point: dict[str, Any] | None = None,
         calibration: Calibration | None = None,
         frozen: bool = False,
+        runtime: Runtime | None = None,
     ) -> None:
         self.model = model.eval()
-        self.frozen = frozen
-        self._traces: dict[tuple[int, ...], torch.jit.ScriptModule] = {}
+        self.runtime: Runtime = check_runtime(
+            runtime if runtime is not None else "torchscript" if frozen else "eager"
+        )
+        self._traces: dict[tuple[int, ...], Any] = {}
         self.input_hw = input_hw
         self.threshold = float(threshold)
         self.source = source
@@ -171,10 +245,11 @@ class LearnedSegmenter:
         threshold: float | None = None,
         min_component_pixels: int | None = None,
         device: str = "cpu",
+        runtime: Runtime | None = None,
     ) -> LearnedSegmenter:
-        """The segmenter of checkpoint `path`, its network on `device` (auto, cpu or cuda);
-        `threshold` and `min_component_pixels` None: the checkpoint's operating point, else
-        `LABEL_DEFAULTS`."""
+        """The segmenter of checkpoint `path`, its network on `device` (auto, cpu or cuda) run
+        by `runtime` (None: `DEFAULT_RUNTIME`); `threshold` and `min_component_pixels` None: the
+        checkpoint's operating point, else `LABEL_DEFAULTS`."""
         ckpt = load_checkpoint(path)
         point = recorded_operating_point(ckpt, path)
         model = RedNetLite(model_config(ckpt["config"]))
@@ -189,7 +264,13 @@ class LearnedSegmenter:
             LABEL_DEFAULTS["min_component_pixels"],
         )
         calibration = recorded_calibration(ckpt, path)
-        return cls(model, hw, t, str(path), m, point, calibration, frozen=True)
+        run = DEFAULT_RUNTIME if runtime is None else runtime
+        return cls(model, hw, t, str(path), m, point, calibration, runtime=run)
+
+    @property
+    def frozen(self) -> bool:
+        """Whether the network runs other than eagerly on CPU (`runtime`)."""
+        return self.runtime != "eager"
 
     @torch.no_grad()
     def probabilities(self, rgb: np.ndarray, depth: np.ndarray) -> torch.Tensor:
@@ -209,22 +290,16 @@ class LearnedSegmenter:
         return probs
 
     def network(self, rgb: torch.Tensor, depth_m: torch.Tensor) -> torch.Tensor:
-        """The network's logits (`RedNetLite.forward`); through its frozen trace for this input
-        shape when `frozen` and on CPU."""
-        if not self.frozen or rgb.device.type != "cpu":
+        """The network's logits (`RedNetLite.forward`); on CPU through this input shape's
+        trace or ONNX Runtime session as `runtime` says (made on first use)."""
+        if self.runtime == "eager" or rgb.device.type != "cpu":
             return self.model(rgb, depth_m)
         key = tuple(rgb.shape)
-        trace = self._traces.get(key)
-        if trace is None:
-            with torch.no_grad(), warnings.catch_warnings():
-                # the shape checks of `forward` hold for this shape: the trace may fix them
-                warnings.simplefilter("ignore", torch.jit.TracerWarning)
-                # torch 2.13 warns that jit is deprecated; torch.export's module, measured
-                # beside it, gains nothing over the eager network
-                warnings.simplefilter("ignore", DeprecationWarning)
-                trace = torch.jit.freeze(torch.jit.trace(self.model, (rgb, depth_m)).eval())
-            self._traces[key] = trace
-        logits: torch.Tensor = trace(rgb, depth_m)
+        compiled = self._traces.get(key)
+        if compiled is None:
+            make = torchscript_trace if self.runtime == "torchscript" else OnnxNetwork
+            compiled = self._traces[key] = make(self.model, rgb, depth_m)
+        logits: torch.Tensor = compiled(rgb, depth_m)
         return logits
 
     def goal_probability(self, rgb: np.ndarray, depth: np.ndarray, goal: int) -> np.ndarray:

@@ -36,6 +36,7 @@ from xgx.exploit.camera import agent_pose
 from xgx.exploit.inputs import check_depth_m
 from xgx.exploit.local_map import LocalMap
 from xgx.exploit.module import ExploitRules
+from xgx.perception.segmenter import Runtime as SegmenterRuntime
 from xgx.task.camera import Camera, camera_preset
 from xgx.task.pose import PoseXYYaw, episode_to_world, gps_compass
 from xgx.task.spec import ACTION_NAMES, CATEGORIES, STOP, TaskSpec
@@ -106,7 +107,10 @@ class Navigator:
     `module:factory`, `xgx.perception.external`) gives the goal mask; without one every `step`
     needs `semantic`. `goal_erode_px` and `axes_chord_samples` are the exploit module's
     (`ExploitConfig`), by default `ROBOT_MODULE`'s (None: the module's own defaults, the
-    simulator benchmark's). The other arguments are `policy_agent`'s options of the same names."""
+    simulator benchmark's). `segmenter_runtime`: how a checkpoint segmenter's network runs on
+    CPU (`eager`, `torchscript`, or `onnxruntime`, the default, in about 40% less time per frame
+    than `torchscript`: `xgx.perception.segmenter.LearnedSegmenter`). The other arguments are `policy_agent`'s
+    options of the same names."""
 
     def __init__(
         self,
@@ -122,6 +126,7 @@ class Navigator:
         axes_chord_samples: int | None = ROBOT_MODULE["axes_chord_samples"],
         threshold: float | None = None,
         min_component_pixels: int | None = None,
+        segmenter_runtime: SegmenterRuntime | None = None,
         threads: int = 1,
         device: Device = "cpu",
         task: TaskSpec | None = None,
@@ -142,6 +147,7 @@ class Navigator:
             seed=seed,
             delta_m=delta_m,
             segmenter=segmenter,
+            segmenter_runtime=segmenter_runtime,
             threshold=threshold,
             min_component_pixels=min_component_pixels,
             exploit_rules=exploit_rules,

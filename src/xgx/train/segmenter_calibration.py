@@ -133,7 +133,11 @@ def calibrate(cfg: CalibrateConfig, argv: list[str]) -> dict[str, Any]:
     ckpt = load_checkpoint(cfg.checkpoint)
     frames_cfg = held_out_frames(cfg, ckpt)
     frames = load_or_render(frames_cfg, cfg.progress)
-    seg = LearnedSegmenter.from_checkpoint(cfg.checkpoint, threshold=cfg.threshold)
+    # the trace gives the network's logits bit for bit (ONNX Runtime's differ by ~1e-5), so a
+    # fit repeated on the same frames gives the same calibration
+    seg = LearnedSegmenter.from_checkpoint(
+        cfg.checkpoint, threshold=cfg.threshold, runtime="torchscript"
+    )
     seg.calibration = None  # fit on the raw network, whatever the file records
     logits, labels = pixel_logits(seg, frames, cfg.pixels, cfg.seed)
     fitted = fit(logits, labels)
