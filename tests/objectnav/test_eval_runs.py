@@ -40,6 +40,7 @@ def test_eval_folder_refused_locked_resumed_and_summary_names_its_inputs(
     assert summary["checkpoint_sha256"] == file_sha256(tiny_checkpoint)
     assert summary["dataset_sha256"] == file_sha256(small_dataset)
     assert summary["exploit_rules"] == "clear_line" and summary["episodes"] == 3  # resolved
+    assert summary["policy_runtime"] == "onnxruntime"  # a checkpoint's default
     records = (out / "episodes.jsonl").read_text().splitlines()
     assert len(records) == 3
     # the folder holds results: refused, and nothing is touched
@@ -122,6 +123,9 @@ def test_a_learned_segmenter_is_named_by_its_hash_and_fixed_on_resume(
     # without a learned segmenter there is no hash to record
     assert main([*args[:3], options[0], *args[6:], "--overwrite"]) == 0
     assert json.loads((out / "summary.json").read_text())["segmenter_sha256"] is None
+    eager = [*args[:3], options[0], "policy_runtime=eager", *args[6:], "--overwrite"]
+    assert main(eager) == 0
+    assert json.loads((out / "summary.json").read_text())["policy_runtime"] == "eager"
 
 
 def test_the_summary_names_the_rules_an_agent_runs_with(small_dataset: str) -> None:

@@ -32,6 +32,7 @@ from xgx.perception.interface import Segmenter
 from xgx.perception.segmenter import Runtime as SegmenterRuntime
 from xgx.policy.actor_critic import RecurrentActorCritic
 from xgx.policy.objectnav_net import PolicyConfig, build_objectnav_policy
+from xgx.policy.runtime import DEFAULT_POLICY_RUNTIME, PolicyRuntime, PolicyStep
 from xgx.policy.stop import (
     StopOwner,
     StopOwnerError,
@@ -159,8 +160,11 @@ class PolicyExplorer:
         policy: RecurrentActorCritic,
         deterministic: bool = False,
         seed: int = 0,
+        runtime: PolicyRuntime = "eager",
     ) -> None:
         self.policy = policy
+        self.step = PolicyStep(policy, runtime)
+        """the policy's step as `runtime` runs it (`xgx.policy.runtime`)"""
         self.deterministic = deterministic
         self.stop_owner: str | None = None
         """who may call STOP (`xgx.policy.stop`); the policy's head masks what it forbids"""
@@ -183,9 +187,7 @@ class PolicyExplorer:
     def act(self, obs: dict[str, Any]) -> int:
         device = self.policy.device
         batch = {k: v.to(device) for k, v in obs_to_batch(obs).items()}
-        logits, _, self.hidden = self.policy.forward_step(
-            batch, self.hidden, self.start, self.prev_action
-        )
+        logits, _, self.hidden = self.step(batch, self.hidden, self.start, self.prev_action)
         probs = torch.softmax(logits[0], -1).cpu()  # sampled on the CPU, whatever the device
         self.last_probs = probs.numpy()
         if self.deterministic:
@@ -216,6 +218,7 @@ def policy_agent(
     threads: int = 1,
     segmenter: str | None = None,
     segmenter_runtime: SegmenterRuntime | None = None,
+    policy_runtime: PolicyRuntime | None = None,
     threshold: float | None = None,
     min_component_pixels: int | None = None,
     goal_evidence: bool | None = None,
@@ -238,6 +241,9 @@ def policy_agent(
     expert's demonstrations do; true: the explorer may stop, an error on a checkpoint trained
     with `exploit`), `threads` (torch CPU threads: one step of one
     environment gains nothing from more, and several evaluations side by side lose a lot),
+    `policy_runtime` (how the policy's step runs on CPU, `xgx.policy.runtime`: `eager` or
+    `onnxruntime`; default `onnxruntime` for a policy loaded from `checkpoint`, `eager` for one
+    passed in, whose weights may still change),
     `segmenter` (with `exploit`: the switch and the exploit module see the goal through this
     learned segmenter checkpoint, or an external `module:factory`, instead of the simulator's
     labels; `segmenter_runtime`: how its network runs on CPU, `eager`, `torchscript` or
@@ -263,6 +269,7 @@ def policy_agent(
         if stop_owner not in (None, "exploit"):
             raise ValueError(f"explorer_stop=false contradicts stop_owner={stop_owner}")
         stop_owner, convert_stop = "exploit", True
+    loaded = policy is None
     if policy is None:  # the `xgx eval` path; a trainer passing its policy keeps its threads
         torch.set_num_threads(int(threads))
         if checkpoint is None:
@@ -283,7 +290,9 @@ def policy_agent(
         exploit = not explorer_may_stop(owner)
     if not exploit and not explorer_may_stop(owner):
         raise ValueError(f"stop_owner={owner}: only the exploit module stops, so exploit=true")
-    explorer = PolicyExplorer(policy, deterministic=deterministic, seed=seed)
+    if policy_runtime is None:
+        policy_runtime = DEFAULT_POLICY_RUNTIME if loaded else "eager"
+    explorer = PolicyExplorer(policy, deterministic, seed, runtime=policy_runtime)
     explorer.stop_owner = owner
     if not exploit:
         if segmenter is not None or segmenter_runtime is not None:

@@ -353,6 +353,9 @@ def evaluate_into(
     facts["operating_point"] = getattr(agent, "operating_point", None)
     # how a learned segmenter's network ran (`xgx.perception.segmenter.RUNTIMES`; None: none)
     facts["segmenter_runtime"] = getattr(getattr(agent, "segmenter", None), "runtime", None)
+    # how a trained policy's step ran (`xgx.policy.runtime.POLICY_RUNTIMES`; None: no policy)
+    explorer = getattr(agent, "explorer", agent)
+    facts["policy_runtime"] = getattr(getattr(explorer, "step", None), "runtime", None)
     jsonl_path = run.path / "episodes.jsonl"
     done: list[dict[str, Any]] = []
     if run.resume is not None and (run.path / "config.yaml").exists():

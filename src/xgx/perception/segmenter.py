@@ -42,6 +42,7 @@ from xgx.perception.labels import OTHER, to_category, to_class
 from xgx.perception.model import ModelConfig, RedNetLite
 from xgx.utils.checkpoint import CheckpointError, read_checkpoint
 from xgx.utils.device import resolve_device
+from xgx.utils.onnx import OnnxSession
 from xgx.utils.runs import write_atomic
 
 LABEL_DEFAULTS: dict[str, Any] = {"threshold": 0.5, "min_component_pixels": 0}
@@ -155,39 +156,14 @@ def torchscript_trace(model: RedNetLite, rgb: torch.Tensor, depth_m: torch.Tenso
 
 class OnnxNetwork:
     """`model` exported to ONNX for the shapes of `rgb` and `depth_m` (in memory) and run by an
-    ONNX Runtime session on one thread (intra- and inter-op: the machine's other core is the
-    simulator's): called like the model, on CPU tensors, it returns the logits as a tensor."""
+    ONNX Runtime session on one thread (`xgx.utils.onnx.OnnxSession`): called like the model,
+    on CPU tensors, it returns the logits as a tensor."""
 
     def __init__(self, model: RedNetLite, rgb: torch.Tensor, depth_m: torch.Tensor) -> None:
-        try:
-            import onnxruntime
-        except ImportError as exc:  # an install without the package
-            raise RuntimeError(
-                "segmenter runtime onnxruntime needs the onnxruntime and onnx packages"
-            ) from exc
-        buffer = io.BytesIO()
-        with torch.no_grad(), warnings.catch_warnings():
-            warnings.simplefilter("ignore", torch.jit.TracerWarning)
-            warnings.simplefilter("ignore", DeprecationWarning)
-            # the TorchScript exporter writes to a file object too (its stub names paths only)
-            torch.onnx.export(
-                model, (rgb, depth_m), buffer,  # type: ignore[arg-type]
-                input_names=["rgb", "depth"], output_names=["logits"], dynamo=False,
-            )  # fmt: skip
-        options = onnxruntime.SessionOptions()
-        options.intra_op_num_threads = 1
-        options.inter_op_num_threads = 1
-        options.log_severity_level = 3  # errors only
-        self.session = onnxruntime.InferenceSession(
-            buffer.getvalue(), options, providers=["CPUExecutionProvider"]
-        )
+        self.session = OnnxSession(model, (rgb, depth_m), ("rgb", "depth"), ("logits",))
 
     def __call__(self, rgb: torch.Tensor, depth_m: torch.Tensor) -> torch.Tensor:
-        feeds = {
-            "rgb": np.ascontiguousarray(rgb.numpy()),
-            "depth": np.ascontiguousarray(depth_m.numpy()),
-        }
-        return torch.from_numpy(self.session.run(["logits"], feeds)[0])
+        return self.session(rgb, depth_m)[0]
 
 
 class LearnedSegmenter:

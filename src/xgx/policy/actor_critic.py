@@ -150,12 +150,14 @@ class RecurrentActorCritic(nn.Module):
         episode_start: torch.Tensor,
         prev_actions: torch.Tensor,
     ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-        """One step for N environments: logits (N, A), values (N,), hidden (N, L, H)."""
-        seq_obs = {k: v.unsqueeze(0) for k, v in obs.items()}
-        logits, values, h = self.forward_sequence(
-            seq_obs, hidden, episode_start.unsqueeze(0), prev_actions.unsqueeze(0)
-        )
-        return logits[0], values[0], h
+        """One step for N environments: logits (N, A), values (N,), hidden (N, L, H).
+
+        The same operations as `forward_sequence` on a rollout of one step, without its
+        data-dependent segmenting, so that it traces (`xgx.policy.runtime` exports it)."""
+        x = self._inputs(obs, prev_actions, episode_start)
+        keep = (~episode_start).to(hidden.dtype).view(1, -1, 1)
+        core, h = self.gru(x.unsqueeze(0), hidden.transpose(0, 1) * keep)
+        return self._logits(core[0]), self.critic(core[0]).squeeze(-1), h.transpose(0, 1)
 
     @torch.no_grad()
     def act(

@@ -37,6 +37,7 @@ from xgx.exploit.inputs import check_depth_m
 from xgx.exploit.local_map import LocalMap
 from xgx.exploit.module import ExploitRules
 from xgx.perception.segmenter import Runtime as SegmenterRuntime
+from xgx.policy.runtime import PolicyRuntime
 from xgx.task.camera import Camera, camera_preset
 from xgx.task.pose import PoseXYYaw, episode_to_world, gps_compass
 from xgx.task.spec import ACTION_NAMES, CATEGORIES, STOP, TaskSpec
@@ -109,7 +110,9 @@ class Navigator:
     (`ExploitConfig`), by default `ROBOT_MODULE`'s (None: the module's own defaults, the
     simulator benchmark's). `segmenter_runtime`: how a checkpoint segmenter's network runs on
     CPU (`eager`, `torchscript`, or `onnxruntime`, the default, in about 40% less time per frame
-    than `torchscript`: `xgx.perception.segmenter.LearnedSegmenter`). The other arguments are `policy_agent`'s
+    than `torchscript`: `xgx.perception.segmenter.LearnedSegmenter`); `policy_runtime`: how the
+    policy's step runs (`eager` or `onnxruntime`, the default, in about a quarter of the time at
+    batch 1: `xgx.policy.runtime`). The other arguments are `policy_agent`'s
     options of the same names."""
 
     def __init__(
@@ -127,6 +130,7 @@ class Navigator:
         threshold: float | None = None,
         min_component_pixels: int | None = None,
         segmenter_runtime: SegmenterRuntime | None = None,
+        policy_runtime: PolicyRuntime | None = None,
         threads: int = 1,
         device: Device = "cpu",
         task: TaskSpec | None = None,
@@ -148,6 +152,7 @@ class Navigator:
             delta_m=delta_m,
             segmenter=segmenter,
             segmenter_runtime=segmenter_runtime,
+            policy_runtime=policy_runtime,
             threshold=threshold,
             min_component_pixels=min_component_pixels,
             exploit_rules=exploit_rules,

@@ -34,6 +34,7 @@ import zmq
 
 from xgx.exploit.module import ExploitRules
 from xgx.perception.segmenter import Runtime as SegmenterRuntime
+from xgx.policy.runtime import PolicyRuntime
 from xgx.runtime.mcap_log import McapLog
 from xgx.runtime.navigator import ROBOT_MODULE, Navigator, NavigatorError
 from xgx.runtime.wire import PROTOCOL, WireError, decode, encode, unpack_array
@@ -89,6 +90,9 @@ class ServeConfig:
     segmenter_runtime: SegmenterRuntime | None = None
     """how a checkpoint segmenter's network runs on CPU: eager, torchscript or onnxruntime (none:
     this default, in about 40% less time per frame than torchscript)"""
+    policy_runtime: PolicyRuntime | None = None
+    """how the policy's step runs on CPU: eager or onnxruntime (none: this default, in about a
+    quarter of the time at batch 1, xgx.policy.runtime)"""
     threads: int = 1
     """torch CPU threads"""
     device: Device = "cpu"
@@ -117,6 +121,7 @@ def navigator_of(cfg: ServeConfig) -> Navigator:
         threshold=cfg.threshold,
         min_component_pixels=cfg.min_component_pixels,
         segmenter_runtime=cfg.segmenter_runtime,
+        policy_runtime=cfg.policy_runtime,
         threads=cfg.threads,
         device=cfg.device,
     )
