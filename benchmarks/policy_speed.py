@@ -3,7 +3,8 @@
 `PolicyStep` (`xgx.policy.runtime`) on one environment's observation (batch 1, what `xgx eval`,
 the Navigator and `xgx serve` call every step) and on a batch of 4 (a trainer's rollout of 4
 environments), at the benchmark's 128x128 camera and the robot's 640x480 (the policy resizes
-either to its 64x64 input), with one torch thread. Rounds of `--round` calls alternate between
+either to its 64x64 input), with one torch thread and glibc's thresholds as every `xgx` command sets them
+(`xgx.utils.memory`). Rounds of `--round` calls alternate between
 the runtimes, so a change of the machine's load hits both alike. Wall and CPU (calling thread)
 times in ms; ONNX Runtime runs on the calling thread too (one intra-op thread), so its CPU time
 is what a step costs one core. `prepare only` times the encoder's weight-free input
@@ -30,6 +31,7 @@ import torch
 from xgx.agents.policy_agent import load_policy
 from xgx.policy.runtime import POLICY_RUNTIMES, PolicyStep
 from xgx.utils.hashing import file_sha256
+from xgx.utils.memory import keep_large_allocations
 
 CHECKPOINT = "results/objectnav/xgx_cpu.pt"
 SHAPES = {"128x128, batch 1": (1, 128, 128), "640x480, batch 1": (1, 480, 640)}
@@ -77,6 +79,7 @@ def main() -> None:
     p.add_argument("--out", default=None, help="JSON file (default: print only)")
     args = p.parse_args()
     torch.set_num_threads(1)
+    malloc = keep_large_allocations()  # as every `xgx` command runs (xgx.utils.memory)
     policy, cfg = load_policy(args.checkpoint)
     before = os.getloadavg()
     rows: dict[str, Any] = {}
@@ -125,6 +128,7 @@ def main() -> None:
         "torch": torch.__version__,
         "onnxruntime": __import__("onnxruntime").__version__,
         "torch_threads": torch.get_num_threads(),
+        "keep_large_allocations": malloc,
         "machine": {"cpu": platform.machine(), "cores": os.cpu_count()},
         "load_average_before": [round(x, 2) for x in before],
         "load_average_after": [round(x, 2) for x in os.getloadavg()],

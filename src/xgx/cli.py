@@ -18,6 +18,7 @@ import os
 import sys
 from collections.abc import Callable, Sequence
 
+from xgx.utils.memory import keep_large_allocations
 from xgx.utils.options import TRUE_WORDS
 
 # command path -> (module, function, one-line help)
@@ -99,6 +100,7 @@ def one_line(exc: BaseException) -> str:
 
 def main(argv: Sequence[str] | None = None) -> int:
     os.environ.setdefault("MUJOCO_GL", "egl")
+    keep_large_allocations()  # large blocks stay in the heap (`xgx.utils.memory`)
     args = list(sys.argv[1:] if argv is None else argv)
     debug = DEBUG_FLAG in args or os.environ.get(DEBUG_ENV, "").strip().lower() in TRUE_WORDS
     args = [a for a in args if a != DEBUG_FLAG]
