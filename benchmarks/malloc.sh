@@ -16,7 +16,7 @@ arm() {  # system|tuned command...: the command under that allocator setting
   local mode=$1
   shift
   if [ "$mode" = system ]; then
-    env XGX_SYSTEM_MALLOC=1 -u MALLOC_MMAP_THRESHOLD_ -u MALLOC_TRIM_THRESHOLD_ "$@"
+    env -u MALLOC_MMAP_THRESHOLD_ -u MALLOC_TRIM_THRESHOLD_ XGX_SYSTEM_MALLOC=1 "$@"
   else
     env -u XGX_SYSTEM_MALLOC -u MALLOC_MMAP_THRESHOLD_ -u MALLOC_TRIM_THRESHOLD_ "$@"
   fi
