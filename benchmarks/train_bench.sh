@@ -5,7 +5,7 @@
 # one run, BASE from a git worktree with its own `xgx bench train`. This checkout's rows carry
 # the time per env step by part (sim, exploit, vector, obs, policy, teacher) and the learner's
 # per sample and per epoch; BASE's bench reports rollout / env / learner seconds per update.
-# Run on an idle machine (check `uptime`; every row records the load); about 6 minutes.
+# Run on an idle machine (check `uptime`; every row records the load); about 8 minutes.
 #   benchmarks/train_bench.sh [BASE]
 #   sync:  each process steps its environments itself (one core per process)
 #   async: environments in subprocesses (K=1 already uses both cores)
@@ -24,11 +24,17 @@ row() {  # label, then the command
   echo "{\"label\": \"$label\", \"uptime\": \"$(uptime)\", \"result\": $("$@")}" >>"$tmp/rows.jsonl"
 }
 base() { (cd "$tmp/base" && PYTHONPATH="$tmp/base/src" "$OLDPWD/.venv/bin/python" -m xgx.cli "$@"); }
+# this checkout's xgx rows hand over as BASE did (the paper's `xgx`), and once more as `xgx train`
+# does by default since issue 21 (`frontier`: a larger map, a dearer exploit phase)
 for mode in xgx ppo; do
   row "base $BASE, $mode, sync" base bench train --mode "$mode" --vector sync "${ARGS[@]}"
-  row "this checkout, $mode, sync" .venv/bin/xgx bench train --mode "$mode" --vector sync "${ARGS[@]}"
+  row "this checkout, $mode, sync" .venv/bin/xgx bench train --mode "$mode" --vector sync \
+    --handover xgx "${ARGS[@]}"
 done
-row "this checkout, xgx, async" .venv/bin/xgx bench train --mode xgx --vector async "${ARGS[@]}"
+row "this checkout, xgx, async" .venv/bin/xgx bench train --mode xgx --vector async \
+  --handover xgx "${ARGS[@]}"
+row "this checkout, xgx, sync, handover frontier" .venv/bin/xgx bench train --mode xgx \
+  --vector sync --handover frontier "${ARGS[@]}"
 .venv/bin/python - "$tmp/rows.jsonl" "$BASE" "$(git rev-parse --short HEAD)" >"$OUT" <<'PY'
 import json, sys
 rows = [json.loads(line) for line in open(sys.argv[1])]

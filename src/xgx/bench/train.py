@@ -30,6 +30,7 @@ from typing import Any
 import tyro
 import yaml
 
+from xgx.exploit.handover import HandoverPreset
 from xgx.policy.objectnav_net import PolicyPreset
 from xgx.utils.device import Device
 
@@ -61,6 +62,10 @@ class BenchTrainConfig:
     --camera 256)"""
     device: Device = "auto"
     """where the policy and the learner run (`xgx train --device`)"""
+    handover: HandoverPreset | None = None
+    """the exploit module's hand-over in xgx mode (`xgx train --handover`; none: its default,
+    frontier since issue 21, whose larger map makes the exploit phase dearer than the paper's
+    xgx, the default when the throughput work began)"""
     json: bool = True
 
 
@@ -79,7 +84,8 @@ def xgx_command(args: list[str], nproc: int = 1) -> list[str]:
             "-m", "xgx.cli", *args]  # fmt: skip
 
 
-def run_one(cfg: BenchTrainConfig, k: int, run_dir: Path) -> dict[str, Any]:
+def train_args(cfg: BenchTrainConfig, k: int, run_dir: Path) -> list[str]:
+    """The `xgx train` arguments of the run with `k` processes."""
     frames = (cfg.updates + cfg.warmup_updates) * cfg.rollout_steps * cfg.num_envs * k
     args = [
         "train",
@@ -98,6 +104,13 @@ def run_one(cfg: BenchTrainConfig, k: int, run_dir: Path) -> dict[str, Any]:
         "--run-dir", str(run_dir),
         "--no-progress",
     ]  # fmt: skip
+    if cfg.handover is not None:
+        args += ["--handover", cfg.handover]
+    return args
+
+
+def run_one(cfg: BenchTrainConfig, k: int, run_dir: Path) -> dict[str, Any]:
+    args = train_args(cfg, k, run_dir)
     env = {**os.environ, "MUJOCO_GL": "egl", "OMP_NUM_THREADS": str(cfg.threads)}
     load_before = os.getloadavg()[0]
     done = subprocess.run(xgx_command(args, k), env=env, capture_output=True, text=True)
