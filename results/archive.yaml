@@ -105,3 +105,7 @@ archived:
     produced_by: written by hand
     commit: c4582f5
     why: the analysis of the robustness rows beside it (benchmarks/robustness.sh), and which rows are still to run
+  - path: results/objectnav/malloc/README.md
+    produced_by: written by hand
+    commit: 59dc8fa
+    why: the analysis of the allocator comparison beside it (benchmarks/malloc.sh)
