@@ -18,7 +18,9 @@ SEG=results/objectnav/segmenter_rednet_lite_128.pt
 mkdir -p "$OUT"
 
 ev() {  # name runtime [agent options...]
-  local name=$1 runtime=$2 run=runs/eval/policy_runtime_$1_$2
+  local name=$1
+  local runtime=$2
+  local run=runs/eval/policy_runtime_${name}_${runtime}
   shift 2
   [ -f "$VAL" ] || $XGX dataset make --split val --houses 100 --episodes-per-house 4 --out "$VAL"
   if [ ! -s "$run/summary.json" ]; then
@@ -33,8 +35,12 @@ ev() {  # name runtime [agent options...]
 same() {
   # the shipped agent as `xgx eval` runs it (exploit module on, its defaults): ground-truth
   # semantics, then the learned segmenter at its recorded point (the benchmark's learned row)
-  for runtime in eager onnxruntime; do ev gt "$runtime"; done
-  for runtime in eager onnxruntime; do ev seg "$runtime" segmenter="$SEG"; done
+  for runtime in eager onnxruntime; do
+    ev gt "$runtime"
+  done
+  for runtime in eager onnxruntime; do
+    ev seg "$runtime" segmenter="$SEG"
+  done
   for name in gt seg; do
     .venv/bin/python benchmarks/compare_episodes.py "$OUT/${name}_eager_episodes.jsonl.gz" \
       "$OUT/${name}_onnxruntime_episodes.jsonl.gz" >"$OUT/${name}_same.json"

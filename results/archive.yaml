@@ -109,3 +109,7 @@ archived:
     produced_by: written by hand
     commit: 59dc8fa
     why: the analysis of the allocator comparison beside it (benchmarks/malloc.sh)
+  - path: results/objectnav/policy_runtime/README.md
+    produced_by: written by hand
+    commit: c81f613
+    why: the analysis of the policy-runtime comparison beside it (benchmarks/policy_runtime.sh)
