@@ -118,6 +118,13 @@ def test_learned_goal_probability_is_the_goal_class_softmax() -> None:
     assert p.dtype == np.float32 and p.shape == (32, 32)
     assert np.allclose(p, probs[4]) and not np.allclose(p, probs[3])  # class 4 is category 3
     assert GroundTruthSegmenter.label_confidence == 1.0  # the ground truth is certain
+    # a frame of another resolution (resized by 1.5 and 1.25): the goal's channel alone,
+    # resized, is the same numbers as every class resized
+    rgb = rng.integers(0, 256, (48, 40, 3), dtype=np.uint8)
+    depth = rng.uniform(0.5, 4.0, (48, 40, 1)).astype(np.float32)
+    whole = seg.probabilities(rgb, depth)[0].numpy()
+    assert np.array_equal(goal_confidence(seg, rgb, depth, 3), whole[4])
+    assert np.array_equal(seg.probabilities(rgb, depth, [4, 1])[0].numpy(), whole[[4, 1]])
 
 
 def test_a_checkpoints_network_runs_frozen_with_the_same_numbers(tmp_path: Path) -> None:

@@ -249,8 +249,13 @@ class LearnedSegmenter:
         return self.runtime != "eager"
 
     @torch.no_grad()
-    def probabilities(self, rgb: np.ndarray, depth: np.ndarray) -> torch.Tensor:
-        """Softmax over classes, (B, NUM_CLASSES, H, W) at the input's resolution."""
+    def probabilities(
+        self, rgb: np.ndarray, depth: np.ndarray, classes: list[int] | None = None
+    ) -> torch.Tensor:
+        """Softmax over classes, (B, NUM_CLASSES, H, W) at the input's resolution; with
+        `classes`, only those channels (B, len(classes), H, W), the same numbers: they are
+        picked before the nearest-neighbour resize to the input's resolution, which at 640x480
+        is most of the time of resizing every class."""
         device = next(self.model.parameters()).device
         rgb_t, depth_t = (t.to(device) for t in to_tensors(rgb, depth))
         hw = tuple(rgb_t.shape[-2:])
@@ -261,6 +266,8 @@ class LearnedSegmenter:
         if self.calibration is not None:
             logits = self.calibration.apply(logits)
         probs = torch.softmax(logits, dim=1)
+        if classes is not None:
+            probs = probs[:, classes]
         if hw != self.input_hw:
             probs = F.interpolate(probs, hw, mode="nearest")
         return probs
@@ -282,7 +289,7 @@ class LearnedSegmenter:
         """float32 (H, W): the probability of category `goal` at each pixel of one frame (the
         goal evidence's input; `threshold` and `min_component_pixels` shape the labels only)."""
         k = int(to_class(np.asarray(goal)))  # the network's class of category `goal`
-        return self.probabilities(rgb, depth)[0, k].cpu().numpy().astype(np.float32)
+        return self.probabilities(rgb, depth, [k])[0, 0].cpu().numpy().astype(np.float32)
 
     def predict_batch(self, rgb: np.ndarray, depth: np.ndarray) -> np.ndarray:
         """int32 (B, H, W) category ids for a batch of frames."""
