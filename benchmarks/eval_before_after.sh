@@ -37,9 +37,23 @@ def summary(path):
     return {k: d[k] for k in ("episodes", "jobs", "seconds", "success", "success_ci95", "spl", "spl_ci95") if k in d}
 same = subprocess.run([sys.executable, "benchmarks/compare_episodes.py", f"{base}/episodes.jsonl",
                        f"{head}/episodes.jsonl"], capture_output=True, text=True, check=True)
+def records(path):
+    return {r["episode_id"]: r for r in map(json.loads, open(f"{path}/episodes.jsonl"))}
+a, b = records(base), records(head)
+def rest(r):  # the record, its trace without the explorer's probabilities
+    return {**r, "trace": {k: v for k, v in r.get("trace", {}).items() if k != "probs"}}
+probs_diff = max((abs(x - y) for e in a if e in b
+                  for pa, pb in zip(a[e].get("trace", {}).get("probs", []), b[e].get("trace", {}).get("probs", []))
+                  for x, y in zip(pa, pb)), default=0.0)
+but_probs = {"identical": a.keys() == b.keys() and all(rest(a[e]) == rest(b[e]) for e in a),
+             "differing": sum(e in b and rest(a[e]) != rest(b[e]) for e in a),
+             "probs_max_abs_difference": probs_diff,
+             "why": "the traces hold the explorer's action probabilities: a policy step under ONNX Runtime "
+                    "gives them within float rounding of eager PyTorch, not bit for bit"}
 command = f"benchmarks/eval_before_after.sh {base_rev}" + ("" if rules == "paper" else f" {rules}")
 print(json.dumps({"command": command, "base": base_rev, "head": head_rev, "exploit_rules": rules,
                   "base_eval": summary(base), "head_eval": summary(head),
-                  "per_episode": json.loads(same.stdout)}, indent=1))
+                  "per_episode": json.loads(same.stdout),
+                  "per_episode_but_the_explorer_probabilities": but_probs}, indent=1))
 PY
 cat "$OUT"
