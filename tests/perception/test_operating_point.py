@@ -144,6 +144,7 @@ def test_without_an_operating_point_the_agent_runs_as_before(
         "verify_steps": evidence.verify_steps,
         "goal_erode_px": 0,
         "from": dict.fromkeys(OPERATING_POINT_SETTINGS, "default"),
+        "goal_erode_frame_px": 0,
     }
     # the ground truth: no operating point to speak of
     gt: Any = make_agent("policy", robot, policy=policy, exploit=True)
@@ -196,6 +197,7 @@ def test_the_last_mile_agent_takes_the_recorded_point_too(seg: Path, robot: Robo
         **{k: getattr(EvidenceConfig(), k) for k in OPERATING_POINT_SETTINGS[2:6]},
         "goal_erode_px": 0,
         "from": dict.fromkeys(OPERATING_POINT_SETTINGS, "default"),
+        "goal_erode_frame_px": 0,
     }
     write_operating_point(seg, POINT)
     agent: Any = make_agent("exploit_lastmile_learned", robot, checkpoint=str(seg))
@@ -216,6 +218,36 @@ def test_the_last_mile_agent_takes_the_recorded_point_too(seg: Path, robot: Robo
         "min_component_pixels",
         "confirm_probability",
     ]
+
+
+@pytest.mark.parametrize("agent_name", ["policy", "exploit_lastmile_learned"])
+def test_a_recorded_erosion_counts_the_segmenters_pixels(
+    seg: Path, policy: Any, agent_name: str
+) -> None:
+    """The point's `goal_erode_px` counts the segmenter's pixels (32 wide here): on frames twice
+    as wide the exploit module erodes twice as many (rounded), while an erosion given as an
+    option is the module's own, in frame pixels, as `ExploitConfig` has it."""
+    write_operating_point(seg, POINT)  # goal_erode_px 2
+
+    def agent(camera: str, **options: Any) -> Any:
+        spec = RobotSpec(camera_preset(camera))
+        if agent_name == "policy":
+            return make_agent(
+                "policy", spec, policy=policy, exploit=True, segmenter=str(seg), **options
+            )
+        return make_agent(agent_name, spec, checkpoint=str(seg), **options)
+
+    for camera, frame_px in [("32x32", 2), ("64x48", 4), ("40x30", 3), ("80x60", 5)]:
+        a = agent(camera)
+        assert a.exploit.cfg.goal_erode_px == frame_px, camera
+        assert (a.operating_point["goal_erode_px"], a.operating_point["goal_erode_frame_px"]) == (
+            2,
+            frame_px,
+        )
+    given = agent("64x48", goal_erode_px="1")
+    assert given.exploit.cfg.goal_erode_px == 1
+    assert given.operating_point["from"]["goal_erode_px"] == "option"
+    assert given.operating_point["goal_erode_frame_px"] == 1
 
 
 def make_constant() -> Any:

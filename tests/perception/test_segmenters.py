@@ -127,6 +127,44 @@ def test_learned_goal_probability_is_the_goal_class_softmax() -> None:
     assert np.array_equal(seg.probabilities(rgb, depth, [4, 1])[0].numpy(), whole[[4, 1]])
 
 
+def test_labels_of_another_resolution_are_made_at_the_networks_and_resized() -> None:
+    """At another resolution the labels are the top class of the resized probabilities, as
+    before (a nearest resize only repeats pixels), and the region filter counts the network's
+    pixels: a frame 5x the network's size, each pixel repeated (which the input resize undoes
+    exactly), gets the 32x32 labels repeated, filter included."""
+    import torch
+
+    from xgx.perception.labels import OTHER, to_category
+    from xgx.perception.model import ModelConfig, RedNetLite
+    from xgx.perception.segmenter import drop_small_components
+
+    torch.manual_seed(0)
+    rng = np.random.default_rng(1)
+    seg = LearnedSegmenter(RedNetLite(ModelConfig()), (32, 32), threshold=0.2)
+    for hw in [(32, 32), (48, 40), (120, 160)]:
+        rgb = rng.integers(0, 256, (2, *hw, 3), dtype=np.uint8)
+        depth = rng.uniform(0.5, 4.0, (2, *hw, 1)).astype(np.float32)
+        top, classes = seg.probabilities(rgb, depth).max(dim=1)
+        by_hand = to_category(classes.numpy())
+        by_hand[top.numpy() < 0.2] = OTHER
+        labels = seg.predict_batch(rgb, depth)
+        assert labels.dtype == np.int32 and labels.shape == (2, *hw)
+        assert np.array_equal(labels, by_hand), hw
+
+    def repeat(a: np.ndarray) -> np.ndarray:
+        return np.repeat(np.repeat(a, 5, 1), 5, 2)
+
+    rgb = rng.integers(0, 256, (1, 32, 32, 3), dtype=np.uint8)
+    depth = rng.uniform(0.5, 4.0, (1, 32, 32, 1)).astype(np.float32)
+    small = seg.predict_batch(rgb, depth)
+    assert np.array_equal(seg.predict_batch(repeat(rgb), repeat(depth)), repeat(small))
+    seg.min_component_pixels = 6
+    filtered = seg.predict_batch(rgb, depth)
+    assert np.array_equal(filtered[0], drop_small_components(small[0], 6))
+    assert not np.array_equal(filtered, small)  # the filter drops regions of < 6 pixels here
+    assert np.array_equal(seg.predict_batch(repeat(rgb), repeat(depth)), repeat(filtered))
+
+
 def test_a_checkpoints_network_runs_frozen_with_the_same_numbers(tmp_path: Path) -> None:
     """`runtime="torchscript"` runs the network as a frozen trace on CPU (one per input shape):
     the probabilities bit for bit those of the eager network; a segmenter around a network that

@@ -447,7 +447,11 @@ def exploit_lastmile_learned(
     the one the checkpoint records unless an option gives a setting, as for `--agent policy`
     (`xgx.agents.policy_agent.effective_operating_point`); the agent's `operating_point` says
     what it runs with."""
-    from xgx.agents.policy_agent import EVIDENCE_SETTINGS, effective_operating_point
+    from xgx.agents.policy_agent import (
+        EVIDENCE_SETTINGS,
+        effective_operating_point,
+        with_frame_erosion,
+    )
     from xgx.perception.external import load_segmenter  # torch, only for this agent
 
     if (checkpoint is None) == (segmenter is None):
@@ -464,7 +468,9 @@ def exploit_lastmile_learned(
         goal_source,
         {"threshold": threshold, "min_component_pixels": min_component_pixels, **given},
     )
-    module = {k: point[k] for k in (*EVIDENCE_SETTINGS, "goal_erode_px")}
+    point = with_frame_erosion(point, goal_source, camera_of(env).width)
+    module = {k: point[k] for k in EVIDENCE_SETTINGS}
+    module["goal_erode_px"] = point["goal_erode_frame_px"]
     agent = exploit_lastmile(env, **options, **module)
     agent.operating_point = point
     return with_segmenter(agent, goal_source)

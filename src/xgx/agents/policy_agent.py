@@ -14,6 +14,7 @@ an option says otherwise (`effective_operating_point`).
 
 from __future__ import annotations
 
+import math
 import sys
 from collections.abc import Mapping
 from dataclasses import fields
@@ -263,8 +264,10 @@ def policy_agent(
     where it is), `handover` (`xgx.exploit.handover`: 'xgx', the paper's switch on the goal's
     z-depth, or 'frontier', the frontier expert's on its range, 5 m, with the expert's larger
     map; default: the one the checkpoint was trained with, `checkpoint_handover`),
-    `goal_erode_px` and `axes_chord_samples` (the exploit module's, `ExploitConfig`; None: the
-    rules', or with a learned segmenter for `goal_erode_px` its operating point's)."""
+    `goal_erode_px` and `axes_chord_samples` (the exploit module's, `ExploitConfig`, in frame
+    pixels; None: the rules', or with a learned segmenter for `goal_erode_px` its operating
+    point's, which counts the segmenter's pixels and is scaled to the frame's,
+    `with_frame_erosion`)."""
     if explorer_stop is False:
         if stop_owner not in (None, "exploit"):
             raise ValueError(f"explorer_stop=false contradicts stop_owner={stop_owner}")
@@ -317,9 +320,11 @@ def policy_agent(
         goal_source = load_segmenter(
             segmenter, threshold, min_component_pixels, runtime=segmenter_runtime
         )
-        point = effective_operating_point(goal_source, given)
+        point = with_frame_erosion(
+            effective_operating_point(goal_source, given), goal_source, camera_of(env).width
+        )
         evidence = {k: point[k] for k in EVIDENCE_SETTINGS}
-        goal_erode_px = point["goal_erode_px"]
+        goal_erode_px = point["goal_erode_frame_px"]
     if handover is None:
         handover = "xgx" if checkpoint is None else checkpoint_handover(checkpoint)
     fields = module_fields(goal_erode_px=goal_erode_px, axes_chord_samples=axes_chord_samples)
@@ -372,3 +377,22 @@ def effective_operating_point(segmenter: Segmenter, given: Mapping[str, Any]) ->
         for key in LABEL_DEFAULTS:
             values[key], sources[key] = None, "not applicable"
     return {**values, "from": sources}
+
+
+def with_frame_erosion(
+    point: Mapping[str, Any], segmenter: Segmenter, frame_width: int
+) -> dict[str, Any]:
+    """`point` (`effective_operating_point`) with `goal_erode_frame_px`: the erosion the exploit
+    module runs with on frames `frame_width` pixels wide. An erosion recorded in a learned
+    segmenter's checkpoint counts the segmenter's own pixels (its `input_hw`, where the point
+    was chosen: a mask's outline is wrong by about as many of them at any camera, because the
+    network's labels are resized to the frame), so it scales with the frame's width over the
+    segmenter's, rounded (3 px of a 128-pixel-wide network are 15 px of a 640x480 frame); one
+    given as an option, or a default, is the module's own (`ExploitConfig.goal_erode_px`: frame
+    pixels) and stays as it is."""
+    from xgx.perception.segmenter import LearnedSegmenter
+
+    erode = int(point["goal_erode_px"])
+    if point["from"]["goal_erode_px"] == "checkpoint" and isinstance(segmenter, LearnedSegmenter):
+        erode = int(math.floor(erode * frame_width / segmenter.input_hw[1] + 0.5))
+    return {**point, "goal_erode_frame_px": erode}

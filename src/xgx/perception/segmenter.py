@@ -61,7 +61,10 @@ OPERATING_POINT_SETTINGS = (
 (`xgx.exploit.evidence.EvidenceConfig`, fields of the same names: `verify_steps` is the nearer
 look at an unconfirmed candidate, `xgx.agents.composite.CompositeAgent`) and the exploit module's
 `goal_erode_px` (`xgx.exploit.module.ExploitConfig`: a learned mask's outline may lie on the
-background, which pulls the goal's box towards the agent and its STOP short)"""
+background, which pulls the goal's box towards the agent and its STOP short). The two pixel
+counts, `min_component_pixels` and `goal_erode_px`, count the segmenter's own pixels (its
+training resolution), so a point means the same at any camera: the agent scales the erosion to
+its frames (`xgx.agents.policy_agent.with_frame_erosion`)."""
 
 ERODE_BEFORE_RECORDED = 0
 """`goal_erode_px` of a point recorded before the setting was part of it (what ran then)"""
@@ -173,7 +176,9 @@ class LearnedSegmenter:
     probability: the labels' and the goal evidence's.
 
     Frames of another resolution are resized to the training resolution (bilinear for RGB,
-    nearest for depth) and the mask is resized back (nearest). `operating_point`: the one its
+    nearest for depth) and the labels and probabilities are resized back (nearest); the labels'
+    `min_component_pixels` counts the network's pixels, as an operating point's `goal_erode_px`
+    does (`xgx.agents.policy_agent.with_frame_erosion`). `operating_point`: the one its
     checkpoint records (None: none, or not loaded from a checkpoint).
 
     `runtime` (`RUNTIMES`), how the network runs on CPU (on CUDA always eager):
@@ -256,9 +261,19 @@ class LearnedSegmenter:
         `classes`, only those channels (B, len(classes), H, W), the same numbers: they are
         picked before the nearest-neighbour resize to the input's resolution, which at 640x480
         is most of the time of resizing every class."""
+        probs, hw = self._network_probabilities(rgb, depth, classes)
+        if hw != self.input_hw:
+            probs = F.interpolate(probs, hw, mode="nearest")
+        return probs
+
+    @torch.no_grad()
+    def _network_probabilities(
+        self, rgb: np.ndarray, depth: np.ndarray, classes: list[int] | None = None
+    ) -> tuple[torch.Tensor, tuple[int, int]]:
+        """The softmax at the network's resolution (`input_hw`), and the input's (H, W)."""
         device = next(self.model.parameters()).device
         rgb_t, depth_t = (t.to(device) for t in to_tensors(rgb, depth))
-        hw = tuple(rgb_t.shape[-2:])
+        hw = (int(rgb_t.shape[-2]), int(rgb_t.shape[-1]))
         if hw != self.input_hw:
             rgb_t = F.interpolate(rgb_t, self.input_hw, mode="bilinear", align_corners=False)
             depth_t = F.interpolate(depth_t, self.input_hw, mode="nearest")
@@ -266,11 +281,7 @@ class LearnedSegmenter:
         if self.calibration is not None:
             logits = self.calibration.apply(logits)
         probs = torch.softmax(logits, dim=1)
-        if classes is not None:
-            probs = probs[:, classes]
-        if hw != self.input_hw:
-            probs = F.interpolate(probs, hw, mode="nearest")
-        return probs
+        return (probs if classes is None else probs[:, classes]), hw
 
     def network(self, rgb: torch.Tensor, depth_m: torch.Tensor) -> torch.Tensor:
         """The network's logits (`RedNetLite.forward`); on CPU through this input shape's
@@ -292,12 +303,20 @@ class LearnedSegmenter:
         return self.probabilities(rgb, depth, [k])[0, 0].cpu().numpy().astype(np.float32)
 
     def predict_batch(self, rgb: np.ndarray, depth: np.ndarray) -> np.ndarray:
-        """int32 (B, H, W) category ids for a batch of frames."""
-        top, classes = self.probabilities(rgb, depth).max(dim=1)
+        """int32 (B, H, W) category ids for a batch of frames. The labels are made at the
+        network's resolution (`input_hw`), then resized to the frames' (nearest): the top class
+        and the threshold give the same labels either way (a nearest resize only repeats
+        pixels), and `min_component_pixels` counts the network's pixels, so an operating point
+        means the same at any camera."""
+        probs, hw = self._network_probabilities(rgb, depth)
+        top, classes = probs.max(dim=1)
         out = to_category(classes.cpu().numpy())
         out[top.cpu().numpy() < self.threshold] = OTHER
         if self.min_component_pixels > 1:
             out = np.stack([drop_small_components(m, self.min_component_pixels) for m in out])
+        if hw != self.input_hw:
+            ids = torch.from_numpy(out).to(torch.float32)[:, None]  # ids -1..5: exact in float
+            out = F.interpolate(ids, hw, mode="nearest")[:, 0].numpy().astype(np.int32)
         return out
 
     def predict(self, rgb: np.ndarray, depth: np.ndarray) -> np.ndarray:

@@ -1,0 +1,53 @@
+#!/usr/bin/env bash
+# Issue 18: the learned segmenter's operating point at the paper's 640x480 camera. The point
+# was chosen at 128x128, where the segmenter's input is the frame; at 640x480 the network still
+# sees 128x128 and its labels are resized back, so a mask's outline is wrong by ~5 frame pixels
+# per segmenter pixel. The shipped agent on the 400 val episodes at 640x480:
+#   benchmarks/segmenter_camera.sh eval    # the learned segmenter with the mask eroded by 3
+#                                          # frame pixels (the recorded 3 read as frame pixels:
+#                                          # what ran before) and by 15 (the recorded 3 pixels of
+#                                          # the segmenter's input, scaled by 640 / 128), then
+#                                          # ground-truth semantics (~22 min each on 2 cores)
+#   benchmarks/segmenter_camera.sh check   # the default (no erosion option: the agent scales
+#                                          # the recorded point) on the first 40 of them, to
+#                                          # compare with the explicit 15 (~3 min)
+#   benchmarks/segmenter_camera.sh report  # table.json (benchmarks/segmenter_camera_report.py)
+# Writes results/objectnav/segmenter_camera/. An evaluation whose summary exists is kept
+# (--resume: rerun after `rm -r runs/eval/segmenter_camera_*`). CPU only; check `uptime` first.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+export MUJOCO_GL=egl
+XGX=.venv/bin/xgx
+OUT=results/objectnav/segmenter_camera
+VAL=data/objectnav/val_g6_100x4.json.gz
+AGENT=results/objectnav/xgx_cpu.pt
+SEG=results/objectnav/segmenter_rednet_lite_128.pt
+mkdir -p "$OUT"
+
+ev() {  # name episodes [agent options...]
+  local name=$1
+  local episodes=$2
+  local run=runs/eval/segmenter_camera_${name}
+  shift 2
+  [ -f "$VAL" ] || $XGX dataset make --split val --houses 100 --episodes-per-house 4 --out "$VAL"
+  if [ ! -s "$run/summary.json" ]; then
+    $XGX eval --agent policy --agent-option checkpoint="$AGENT" "$@" \
+      --dataset "$VAL" --episodes "$episodes" --jobs 2 --camera 640x480 \
+      --no-progress --resume --out-dir "$run" --json --trace >/dev/null
+  fi
+  cp "$run/summary.json" "$OUT/${name}.json"
+  gzip -nc "$run/episodes.jsonl" >"$OUT/${name}_episodes.jsonl.gz"
+}
+
+evals() {
+  ev seg_erode3 400 segmenter="$SEG" goal_erode_px=3
+  ev seg_erode15 400 segmenter="$SEG" goal_erode_px=15
+  ev gt 400
+}
+
+case "${1:-}" in
+  eval) evals ;;
+  check) ev seg_default_check 40 segmenter="$SEG" ;;
+  report) .venv/bin/python benchmarks/segmenter_camera_report.py "$OUT" >/dev/null ;;  # -> results/objectnav/segmenter_camera/table.json
+  *) sed -n 2,16p "$0"; exit 2 ;;
+esac
