@@ -10,7 +10,8 @@
 #                                          # ground-truth semantics (~22 min each on 2 cores)
 #   benchmarks/segmenter_camera.sh check   # the default (no erosion option: the agent scales
 #                                          # the recorded point) on the first 40 of them, to
-#                                          # compare with the explicit 15 (~3 min)
+#                                          # compare with the explicit 15, and at 128x128 with
+#                                          # the 128x128 records of before (~4 min)
 #   benchmarks/segmenter_camera.sh report  # table.json (benchmarks/segmenter_camera_report.py)
 # Writes results/objectnav/segmenter_camera/. An evaluation whose summary exists is kept
 # (--resume: rerun after `rm -r runs/eval/segmenter_camera_*`). CPU only; check `uptime` first.
@@ -24,15 +25,16 @@ AGENT=results/objectnav/xgx_cpu.pt
 SEG=results/objectnav/segmenter_rednet_lite_128.pt
 mkdir -p "$OUT"
 
-ev() {  # name episodes [agent options...]
+ev() {  # name episodes camera [agent options...]
   local name=$1
   local episodes=$2
+  local camera=$3
   local run=runs/eval/segmenter_camera_${name}
-  shift 2
+  shift 3
   [ -f "$VAL" ] || $XGX dataset make --split val --houses 100 --episodes-per-house 4 --out "$VAL"
   if [ ! -s "$run/summary.json" ]; then
     $XGX eval --agent policy --agent-option checkpoint="$AGENT" "$@" \
-      --dataset "$VAL" --episodes "$episodes" --jobs 2 --camera 640x480 \
+      --dataset "$VAL" --episodes "$episodes" --jobs 2 --camera "$camera" \
       --no-progress --resume --out-dir "$run" --json --trace >/dev/null
   fi
   cp "$run/summary.json" "$OUT/${name}.json"
@@ -40,14 +42,21 @@ ev() {  # name episodes [agent options...]
 }
 
 evals() {
-  ev seg_erode3 400 segmenter="$SEG" goal_erode_px=3
-  ev seg_erode15 400 segmenter="$SEG" goal_erode_px=15
-  ev gt 400
+  ev seg_erode3 400 640x480 segmenter="$SEG" goal_erode_px=3
+  ev seg_erode15 400 640x480 segmenter="$SEG" goal_erode_px=15
+  ev gt 400 640x480
+}
+
+checks() {
+  # the default at 640x480 (the agent scales the point: 15 px) against the explicit 15, and at
+  # the point's own 128x128 (3 px, as before) against results/objectnav/policy_runtime/'s run
+  ev seg_default_check 40 640x480 segmenter="$SEG"
+  ev seg_128_check 40 128 segmenter="$SEG"
 }
 
 case "${1:-}" in
   eval) evals ;;
-  check) ev seg_default_check 40 segmenter="$SEG" ;;
+  check) checks ;;
   report) .venv/bin/python benchmarks/segmenter_camera_report.py "$OUT" >/dev/null ;;  # -> results/objectnav/segmenter_camera/table.json
   *) sed -n 2,16p "$0"; exit 2 ;;
 esac

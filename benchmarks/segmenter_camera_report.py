@@ -10,7 +10,8 @@ OUT_DIR/table.json: per row success and SPL with their 95% intervals, the failur
 success and SPL of the scaled erosion against the unscaled one over the same episodes (mean and
 95% interval of the per-episode differences); and whether the default (the recorded erosion,
 scaled by the agent) gave the same records, traces included, as the scaled erosion given
-explicitly, on the episodes the check ran.
+explicitly, on the episodes the check ran; and whether at 128x128 (the point's own camera) the
+default gave the records of before this change (`check_128`).
 """
 
 from __future__ import annotations
@@ -94,6 +95,23 @@ def main(out: Path) -> dict[str, Any]:
         table["default_check"] = {
             "episodes": len(check),
             "identical_to_seg_erode15": not differing,
+            "differing": differing,
+            "operating_point": summary.get("operating_point"),
+            "command": summary.get("command"),
+        }
+    if (out / "seg_128_check.json").exists():
+        check = load_records(str(out / "seg_128_check"))
+        before = load_records(REFERENCES["seg_128"])
+
+        def untraced(r: dict[str, Any] | None) -> dict[str, Any] | None:
+            return None if r is None else {k: v for k, v in r.items() if k != "trace"}
+
+        differing = [k for k in check if untraced(check[k]) != untraced(before.get(k))]
+        summary = json.loads((out / "seg_128_check.json").read_text())
+        table["check_128"] = {
+            "episodes": len(check),
+            "compared_with": f"{REFERENCES['seg_128']}_episodes.jsonl.gz (no traces: 'trace' left out)",
+            "identical": not differing,
             "differing": differing,
             "operating_point": summary.get("operating_point"),
             "command": summary.get("command"),
