@@ -109,6 +109,10 @@ archived:
     produced_by: written by hand
     commit: 59dc8fa
     why: the analysis of the allocator comparison beside it (benchmarks/malloc.sh)
+  - path: results/objectnav/segmenter_camera/README.md
+    produced_by: written by hand
+    commit: 5d343eb
+    why: the analysis of the operating point at 640x480 beside it (benchmarks/segmenter_camera.sh)
   - path: results/objectnav/policy_runtime/README.md
     produced_by: written by hand
     commit: c81f613
