@@ -12,6 +12,9 @@
 #                                          # the recorded point) on the first 40 of them, to
 #                                          # compare with the explicit 15, and at 128x128 with
 #                                          # the 128x128 records of before (~4 min)
+#   benchmarks/segmenter_camera.sh robot   # the robot's exploit module (the Navigator's: 1 px
+#                                          # of erosion, wider chords) with the segmenter, and
+#                                          # with the scaled 15 px instead (~22 min each)
 #   benchmarks/segmenter_camera.sh report  # table.json (benchmarks/segmenter_camera_report.py)
 # Writes results/objectnav/segmenter_camera/. An evaluation whose summary exists is kept
 # (--resume: rerun after `rm -r runs/eval/segmenter_camera_*`). CPU only; check `uptime` first.
@@ -54,9 +57,18 @@ checks() {
   ev seg_128_check 40 128 segmenter="$SEG"
 }
 
+robot() {
+  # the robot's exploit module (xgx.runtime.navigator.ROBOT_MODULE: goal_erode_px=1,
+  # axes_chord_samples=8, as the Navigator and xgx serve build it) with the learned segmenter,
+  # and the same with the point's erosion scaled to the frame instead of the 1 px
+  ev seg_robot 400 640x480 segmenter="$SEG" goal_erode_px=1 axes_chord_samples=8
+  ev seg_robot_erode15 400 640x480 segmenter="$SEG" goal_erode_px=15 axes_chord_samples=8
+}
+
 case "${1:-}" in
   eval) evals ;;
   check) checks ;;
+  robot) robot ;;
   report) .venv/bin/python benchmarks/segmenter_camera_report.py "$OUT" >/dev/null ;;  # -> results/objectnav/segmenter_camera/table.json
-  *) sed -n 2,16p "$0"; exit 2 ;;
+  *) sed -n 2,20p "$0"; exit 2 ;;
 esac

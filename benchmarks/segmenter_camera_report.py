@@ -31,6 +31,10 @@ ROWS = {
     "seg_erode15": "learned segmenter, eroded by 15 frame pixels (the recorded 3 pixels of the "
     "segmenter's input, scaled by 640 / 128: what the agent runs by default now)",
     "gt": "ground-truth semantics (the module's default erosion, 0)",
+    "seg_robot": "learned segmenter, the robot's exploit module (xgx.runtime.navigator."
+    "ROBOT_MODULE: goal_erode_px=1 in frame pixels, axes_chord_samples=8), as the Navigator runs",
+    "seg_robot_erode15": "learned segmenter, the robot's module with the point's scaled erosion "
+    "(15 frame pixels) instead of its 1",
 }
 REFERENCES = {
     "seg_128": "results/objectnav/policy_runtime/seg_onnxruntime",
@@ -87,6 +91,9 @@ def main(out: Path) -> dict[str, Any]:
         a, b = load_records(str(out / "seg_erode3")), load_records(str(out / "seg_erode15"))
         table["erode15_minus_erode3"] = {k: paired(a, b, k) for k in ("success", "spl")}
         table["episodes_changed"] = sum(a[k]["success"] != b[k]["success"] for k in a if k in b)
+    if {"seg_robot", "seg_robot_erode15"} <= set(table["rows"]):
+        a, b = load_records(str(out / "seg_robot")), load_records(str(out / "seg_robot_erode15"))
+        table["robot_erode15_minus_robot"] = {k: paired(a, b, k) for k in ("success", "spl")}
     if (out / "seg_default_check.json").exists() and "seg_erode15" in table["rows"]:
         check = load_records(str(out / "seg_default_check"))
         full = load_records(str(out / "seg_erode15"))
