@@ -287,8 +287,19 @@ def test_the_robot_module_settings_are_the_navigators_defaults(checkpoint: Path)
     cfg = Navigator(checkpoint, CAMERA, seed=SEED).agent.exploit.cfg
     assert (cfg.goal_erode_px, cfg.axes_chord_samples) == (1, 8) == tuple(ROBOT_MODULE.values())
     serve = ServeConfig()
-    assert (serve.goal_erode_px, serve.axes_chord_samples) == (1, 8)
-    sim = Navigator(checkpoint, CAMERA, goal_erode_px=None, axes_chord_samples=None).agent
+    assert (serve.goal_erode_px, serve.goal_erode_min_px, serve.axes_chord_samples) == (None, 1, 8)
+    exact = Navigator(checkpoint, CAMERA, goal_erode_px=3).agent.exploit.cfg
+    assert exact.goal_erode_px == 3  # above the floor: as given
+    # with the shipped segmenter the erosion of its operating point (3 of its 128-pixel-wide
+    # input), scaled to the camera, where it is above the floor
+    segmenter = str(Path(__file__).parents[2] / "results/objectnav/segmenter_rednet_lite_128.pt")
+    for camera, erode in [("640x480", 15), ("128", 3), ("32x32", 1)]:
+        nav = Navigator(checkpoint, camera, segmenter)
+        assert nav.agent.exploit.cfg.goal_erode_px == erode, camera
+        assert nav.agent.operating_point["goal_erode_frame_px"] == erode
+    sim = Navigator(
+        checkpoint, CAMERA, goal_erode_px=None, goal_erode_min_px=None, axes_chord_samples=None
+    ).agent
     default = ExploitConfig()
     assert sim.exploit.cfg.goal_erode_px == default.goal_erode_px == 0
     assert sim.exploit.cfg.axes_chord_samples == default.axes_chord_samples == 1

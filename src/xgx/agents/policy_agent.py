@@ -17,7 +17,7 @@ from __future__ import annotations
 import math
 import sys
 from collections.abc import Mapping
-from dataclasses import fields
+from dataclasses import fields, replace
 from pathlib import Path
 from typing import Any
 
@@ -231,6 +231,7 @@ def policy_agent(
     handover: HandoverPreset | None = None,
     goal_erode_px: int | None = None,
     axes_chord_samples: int | None = None,
+    goal_erode_min_px: int | None = None,
 ) -> PolicyExplorer | CompositeAgent:
     """`--agent policy`: options `checkpoint` (path), `exploit` (decomposition at inference;
     default: on where only the exploit module stops, `stop_owner=exploit`, else off),
@@ -267,7 +268,9 @@ def policy_agent(
     `goal_erode_px` and `axes_chord_samples` (the exploit module's, `ExploitConfig`, in frame
     pixels; None: the rules', or with a learned segmenter for `goal_erode_px` its operating
     point's, which counts the segmenter's pixels and is scaled to the frame's,
-    `with_frame_erosion`)."""
+    `with_frame_erosion`), and `goal_erode_min_px` (None: none; a floor on that erosion, in
+    frame pixels: the module runs the larger of the two, as the robot's Navigator does for depth
+    noise at the mask's outline, `xgx.runtime.navigator.ROBOT_MODULE`)."""
     if explorer_stop is False:
         if stop_owner not in (None, "exploit"):
             raise ValueError(f"explorer_stop=false contradicts stop_owner={stop_owner}")
@@ -329,6 +332,10 @@ def policy_agent(
         handover = "xgx" if checkpoint is None else checkpoint_handover(checkpoint)
     fields = module_fields(goal_erode_px=goal_erode_px, axes_chord_samples=axes_chord_samples)
     switch, exploit_cfg = handover_configs(handover, exploit_rules, delta_m, **fields)
+    if goal_erode_min_px is not None and exploit_cfg.goal_erode_px < int(goal_erode_min_px):
+        exploit_cfg = replace(exploit_cfg, goal_erode_px=int(goal_erode_min_px))
+    if point is not None:  # what the module runs, floor included
+        point = {**point, "goal_erode_frame_px": exploit_cfg.goal_erode_px}
     agent = CompositeAgent(
         explorer,
         camera_of(env),

@@ -45,11 +45,14 @@ from xgx.utils.device import Device
 
 Phase = Literal["explore", "exploit", "fallback", "verify"]
 
-ROBOT_MODULE: dict[str, int] = {"goal_erode_px": 1, "axes_chord_samples": 8}
+ROBOT_MODULE: dict[str, int] = {"goal_erode_min_px": 1, "axes_chord_samples": 8}
 """The exploit module's settings for a real depth sensor, the Navigator's defaults: goal cells
-without the goal mask's outline (whose depth may be read from the surface beside it) and the
-house-axes estimate that survives disparity rounding. On the simulator's exact depth they change
-little, under Redwood's depth noise much (results/objectnav/robustness/README.md)."""
+without at least the goal mask's outline (whose depth may be read from the surface beside it),
+and the house-axes estimate that survives disparity rounding. On the simulator's exact depth
+they change little, under Redwood's depth noise much (results/objectnav/robustness/README.md).
+The erosion is a floor: a learned segmenter's operating point that erodes more (its recorded
+erosion, scaled to the camera: 15 px at 640x480) wins, since a mask resized from the network's
+resolution is wrong at its outline by more than a pixel (results/objectnav/segmenter_camera/)."""
 
 
 class NavigatorError(ValueError):
@@ -107,8 +110,9 @@ class Navigator:
     `xgx.task.camera`); see the module docstring. `segmenter` (a checkpoint `.pt` or an external
     `module:factory`, `xgx.perception.external`) gives the goal mask; without one every `step`
     needs `semantic`. `goal_erode_px` and `axes_chord_samples` are the exploit module's
-    (`ExploitConfig`), by default `ROBOT_MODULE`'s (None: the module's own defaults, the
-    simulator benchmark's). `segmenter_runtime`: how a checkpoint segmenter's network runs on
+    (`ExploitConfig`; None: the module's own defaults, the simulator benchmark's, or for the
+    erosion a learned segmenter's operating point), `goal_erode_min_px` a floor on the erosion
+    (frame pixels; None: none), the last two by default `ROBOT_MODULE`'s. `segmenter_runtime`: how a checkpoint segmenter's network runs on
     CPU (`eager`, `torchscript`, or `onnxruntime`, the default, in about 40% less time per frame
     than `torchscript`: `xgx.perception.segmenter.LearnedSegmenter`); `policy_runtime`: how the
     policy's step runs (`eager` or `onnxruntime`, the default, in about a quarter of the time at
@@ -125,7 +129,8 @@ class Navigator:
         deterministic: bool = False,
         delta_m: float | None = None,
         exploit_rules: ExploitRules = "default",
-        goal_erode_px: int | None = ROBOT_MODULE["goal_erode_px"],
+        goal_erode_px: int | None = None,
+        goal_erode_min_px: int | None = ROBOT_MODULE["goal_erode_min_px"],
         axes_chord_samples: int | None = ROBOT_MODULE["axes_chord_samples"],
         threshold: float | None = None,
         min_component_pixels: int | None = None,
@@ -157,6 +162,7 @@ class Navigator:
             min_component_pixels=min_component_pixels,
             exploit_rules=exploit_rules,
             goal_erode_px=goal_erode_px,
+            goal_erode_min_px=goal_erode_min_px,
             axes_chord_samples=axes_chord_samples,
             threads=threads,
             device=device,

@@ -76,9 +76,13 @@ class ServeConfig:
     trained with, `xgx.exploit.handover`: 2.5 m for the paper's)"""
     exploit_rules: ExploitRules = "default"
     """the exploit module's rules (xgx.exploit.module.exploit_config)"""
-    goal_erode_px: int | None = ROBOT_MODULE["goal_erode_px"]
+    goal_erode_px: int | None = None
     """the exploit module's goal cells leave out this many pixel rings of the goal mask's outline
-    (`ExploitConfig.goal_erode_px`; the robot default 1, `xgx.runtime.navigator.ROBOT_MODULE`)"""
+    (`ExploitConfig.goal_erode_px`; none: the learned segmenter's operating point, scaled to the
+    camera, else the module's default)"""
+    goal_erode_min_px: int | None = ROBOT_MODULE["goal_erode_min_px"]
+    """at least this many rings (none: no floor; the robot default 1,
+    `xgx.runtime.navigator.ROBOT_MODULE`)"""
     axes_chord_samples: int | None = ROBOT_MODULE["axes_chord_samples"]
     """the exploit module's house-axes estimate votes across this many depth samples
     (`ExploitConfig.axes_chord_samples`; the robot default 8)"""
@@ -117,6 +121,7 @@ def navigator_of(cfg: ServeConfig) -> Navigator:
         delta_m=cfg.delta_m,
         exploit_rules=cfg.exploit_rules,
         goal_erode_px=cfg.goal_erode_px,
+        goal_erode_min_px=cfg.goal_erode_min_px,
         axes_chord_samples=cfg.axes_chord_samples,
         threshold=cfg.threshold,
         min_component_pixels=cfg.min_component_pixels,
