@@ -7,6 +7,8 @@
 #                                        # (THREADS=2: the piece's torch threads, default 1)
 #   benchmarks/segmenter.sh recipe-eval  # (again) the finished run's export, calibration, evaluation
 #   benchmarks/segmenter.sh long MINUTES # the recipe's longer schedule, a piece per call
+#   benchmarks/segmenter.sh cameras MINUTES  # SEG taught the 4:3 camera too, a piece per call
+#   benchmarks/segmenter.sh cameras-eval # its network against SEG's at 128x128 and 640x480
 #   benchmarks/segmenter.sh candidates   # both finished runs calibrated, scored on val frames
 #   benchmarks/segmenter.sh adopt NAME   # NAME (recipe | long) becomes SEG: export, calibrate,
 #                                        # evaluate (then operating-point, lastmile)
@@ -138,6 +140,44 @@ long() {  # minutes
   if ! train_piece configs/segmenter_agent_views_long.yaml "$REC_LONG" "$RUN_LONG" "$1"; then
     echo "segmenter long: not finished ($REC_LONG/train.json); run 'benchmarks/segmenter.sh long MINUTES' again"
   fi
+}
+
+# The shipped segmenter taught the 4:3 camera too (configs/segmenter_cameras.yaml: from SEG's
+# weights, its 40,000 square frames and 20,000 of a 160x120 camera resized to 128x128 as at
+# inference, 5,000 steps), in pieces like `recipe`:
+# results/objectnav/segmenter_cameras/{latest.pt,train.json,sessions.jsonl}
+REC_CAM=results/objectnav/segmenter_cameras
+RUN_CAM=runs/segmenter/cameras_128
+cameras() {  # minutes
+  if ! train_piece configs/segmenter_cameras.yaml "$REC_CAM" "$RUN_CAM" "$1"; then
+    echo "segmenter cameras: not finished ($REC_CAM/train.json); run 'benchmarks/segmenter.sh cameras MINUTES' again"
+  fi
+}
+
+# The cameras run's network against SEG's on validation frames: exported and calibrated as
+# SEG was ($REC_CAM/candidate.pt, candidate_calibration.json), then both scored on the 600
+# frames of `xgx segmenter eval`'s default (validation houses 1000000-1000049) at 128x128 and at
+# 640x480 ({shipped,candidate}_{128,640x480}.json), the candidate on its own 2,000 validation
+# frames (candidate_val.json, as segmenter.json's), and crop_check.json. No last mile, no
+# timing (the network is SEG's). ~10 min
+cameras_eval() {
+  local cand=$REC_CAM/candidate.pt cam name ckpt
+  export_seg "$REC_CAM/latest.pt" "$cand"
+  $XGX segmenter calibrate --checkpoint "$cand" --write --no-progress \
+    --out "$REC_CAM/candidate_calibration.json"
+  for cam in 128 640x480; do
+    for name in shipped candidate; do
+      ckpt=$SEG
+      [ "$name" = candidate ] && ckpt=$cand
+      $XGX segmenter eval --checkpoint "$ckpt" --camera "$cam" --lastmile-episodes 0 \
+        --inference-runs 0 --examples 0 --no-progress --out "$REC_CAM/${name}_${cam}.json"
+    done
+  done
+  $XGX segmenter eval --checkpoint "$cand" --frames-from-checkpoint --lastmile-episodes 0 \
+    --inference-runs 0 --examples 0 --no-progress --out "$REC_CAM/candidate_val.json"
+  # both on the central 96 rows of the 128x128 frames (the 640x480 camera's field of view),
+  # seen in the full frame and alone: what the view costs, apart from the resize
+  .venv/bin/python benchmarks/segmenter_crop_check.py "$SEG" "$cand" >"$REC_CAM/crop_check.json"
 }
 
 recipe_eval() {
@@ -327,6 +367,8 @@ case "${1:-first}" in
   recipe) recipe "$2" ;;
   recipe-eval) recipe_eval ;;
   long) long "$2" ;;
+  cameras) cameras "$2" ;;
+  cameras-eval) cameras_eval ;;
   candidates) candidates ;;
   adopt) adopt "$2" ;;
   calibrate) calibrate ;;
@@ -337,5 +379,5 @@ case "${1:-first}" in
   look-check) look_check ;;
   runtime-check) runtime_check ;;
   speed) .venv/bin/python benchmarks/segmenter_speed.py --out "$OUT/segmenter_speed.json" ;;  # -> results/objectnav/segmenter_speed.json
-  *) sed -n 2,24p "$0"; exit 2 ;;
+  *) sed -n 2,26p "$0"; exit 2 ;;
 esac

@@ -15,6 +15,9 @@
 #   benchmarks/segmenter_camera.sh robot   # the robot's exploit module (the Navigator's: 1 px
 #                                          # of erosion, wider chords) with the segmenter, and
 #                                          # with the scaled 15 px instead (~22 min each)
+#   benchmarks/segmenter_camera.sh cameras # the segmenter taught the 4:3 camera too
+#                                          # (benchmarks/segmenter.sh cameras) at SEG's point,
+#                                          # at 640x480 and at 128x128 (~20 + 8 min)
 #   benchmarks/segmenter_camera.sh report  # table.json (benchmarks/segmenter_camera_report.py)
 # Writes results/objectnav/segmenter_camera/. An evaluation whose summary exists is kept
 # (--resume: rerun after `rm -r runs/eval/segmenter_camera_*`). CPU only; check `uptime` first.
@@ -65,10 +68,23 @@ robot() {
   ev seg_robot_erode15 400 640x480 segmenter="$SEG" goal_erode_px=15 axes_chord_samples=8
 }
 
+cameras() {
+  # the network taught the 4:3 camera too (benchmarks/segmenter.sh cameras, cameras-eval) at
+  # SEG's operating point, every setting explicit (the candidate's file records no point: none
+  # was chosen for it): at 640x480 with the point's erosion scaled to the frame (15 px), and at
+  # 128x128 with its 3 px, against seg_erode15 here and ../policy_runtime/seg_onnxruntime
+  local cand=results/objectnav/segmenter_cameras/candidate.pt
+  local point=(threshold=0.5 min_component_pixels=0 goal_evidence=true confirm_frames=3
+    confirm_probability=0.8 verify_steps=0)
+  ev cameras_seg 400 640x480 segmenter="$cand" "${point[@]}" goal_erode_px=15
+  ev cameras_seg_128 400 128 segmenter="$cand" "${point[@]}" goal_erode_px=3
+}
+
 case "${1:-}" in
   eval) evals ;;
   check) checks ;;
   robot) robot ;;
+  cameras) cameras ;;
   report) .venv/bin/python benchmarks/segmenter_camera_report.py "$OUT" >/dev/null ;;  # -> results/objectnav/segmenter_camera/table.json
-  *) sed -n 2,20p "$0"; exit 2 ;;
+  *) sed -n 2,23p "$0"; exit 2 ;;
 esac

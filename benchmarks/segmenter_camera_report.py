@@ -35,12 +35,22 @@ ROWS = {
     "ROBOT_MODULE: goal_erode_px=1 in frame pixels, axes_chord_samples=8), as the Navigator runs",
     "seg_robot_erode15": "learned segmenter, the robot's module with the point's scaled erosion "
     "(15 frame pixels) instead of its 1",
+    "cameras_seg": "the segmenter taught the 4:3 camera too (../segmenter_cameras/candidate.pt) "
+    "at the shipped one's point, eroded by 15 frame pixels",
+    "cameras_seg_128": "the same at 128x128 (eroded by 3 pixels)",
 }
 REFERENCES = {
     "seg_128": "results/objectnav/policy_runtime/seg_onnxruntime",
     "gt_128": "results/objectnav/policy_runtime/gt_onnxruntime",
 }
 """the same agent on the same episodes at its 128x128 training camera (policy_runtime/)"""
+PAIRS = {
+    "erode15_minus_erode3": ("seg_erode3", "seg_erode15"),
+    "robot_erode15_minus_robot": ("seg_robot", "seg_robot_erode15"),
+    "cameras_minus_shipped": ("seg_erode15", "cameras_seg"),
+    "cameras_minus_shipped_128": ("seg_128", "cameras_seg_128"),
+}
+"""b - a over the same episodes: NAME: (a, b), each a row or a reference"""
 
 
 def load_records(stem: str) -> dict[str, dict[str, Any]]:
@@ -87,13 +97,17 @@ def main(out: Path) -> dict[str, Any]:
     for name, stem in REFERENCES.items():
         if Path(f"{stem}.json").exists():
             table["references_128"][name] = {"from": f"{stem}.json", **row(stem)}
-    if {"seg_erode3", "seg_erode15"} <= set(table["rows"]):
-        a, b = load_records(str(out / "seg_erode3")), load_records(str(out / "seg_erode15"))
-        table["erode15_minus_erode3"] = {k: paired(a, b, k) for k in ("success", "spl")}
-        table["episodes_changed"] = sum(a[k]["success"] != b[k]["success"] for k in a if k in b)
-    if {"seg_robot", "seg_robot_erode15"} <= set(table["rows"]):
-        a, b = load_records(str(out / "seg_robot")), load_records(str(out / "seg_robot_erode15"))
-        table["robot_erode15_minus_robot"] = {k: paired(a, b, k) for k in ("success", "spl")}
+    stems = {name: str(out / name) for name in table["rows"]}
+    stems.update({n: s for n, s in REFERENCES.items() if n in table["references_128"]})
+    for pair, (first, second) in PAIRS.items():
+        if {first, second} <= set(stems):
+            a, b = load_records(stems[first]), load_records(stems[second])
+            table[pair] = {k: paired(a, b, k) for k in ("success", "spl")}
+            table[pair]["gained"] = sum(b[k]["success"] > a[k]["success"] for k in a if k in b)
+            table[pair]["lost"] = sum(b[k]["success"] < a[k]["success"] for k in a if k in b)
+    if "erode15_minus_erode3" in table:
+        e = table["erode15_minus_erode3"]
+        table["episodes_changed"] = e["gained"] + e["lost"]
     if (out / "seg_default_check.json").exists() and "seg_erode15" in table["rows"]:
         check = load_records(str(out / "seg_default_check"))
         full = load_records(str(out / "seg_erode15"))
@@ -117,7 +131,8 @@ def main(out: Path) -> dict[str, Any]:
         summary = json.loads((out / "seg_128_check.json").read_text())
         table["check_128"] = {
             "episodes": len(check),
-            "compared_with": f"{REFERENCES['seg_128']}_episodes.jsonl.gz (no traces: 'trace' left out)",
+            "compared_with": f"{REFERENCES['seg_128']}_episodes.jsonl.gz (no traces: "
+            "'trace' left out)",
             "identical": not differing,
             "differing": differing,
             "operating_point": summary.get("operating_point"),

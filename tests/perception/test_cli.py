@@ -91,3 +91,34 @@ def test_recipe_config_trains_in_pieces_and_reports_calibration_and_speed(
     assert inference["cpu_median_ms"] > 0 and inference["median_ms"] > 0
     assert inference["budget_ms"] == 5.0 and isinstance(inference["within_budget"], bool)
     assert png.stat().st_size > 1000
+    # the same checkpoint on frames of a 4:3 camera, resized to its input as at inference
+    cam_out = tmp_path / "seg_40x30.json"
+    cam_args = [a for a in eval_args if a not in (str(png), "--reliability-png")]
+    cam_args[cam_args.index(str(out))] = str(cam_out)
+    assert main(["segmenter", "eval", *cam_args, "--camera", "40x30"]) == 0
+    wide = json.loads(cam_out.read_text())
+    assert wide["camera"] == "40x30" and result["camera"] == "32x32"
+    assert (wide["val_frames"]["width"], wide["val_frames"]["height"]) == (40, 30)
+    assert wide["calibration"]["top_label"]["pixels"] == 3 * 40 * 30
+
+
+def test_cameras_config_starts_from_the_shipped_segmenter_with_4x3_frames(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """configs/segmenter_cameras.yaml at toy size: the shipped weights, square frames and a 4:3
+    camera's pooled, one step."""
+    monkeypatch.setenv("XGX_DATA_DIR", str(tmp_path / "data"))
+    config = str(Path(__file__).parents[2] / "configs" / "segmenter_cameras.yaml")
+    tiny = ["--frames.houses", "1", "--frames.frames-per-house", "2", "--frames.width", "32"]
+    tiny += ["--frames.height", "32", "--camera-frames.houses", "1"]
+    tiny += ["--camera-frames.frames-per-house", "2", "--camera-frames.width", "40"]
+    tiny += ["--camera-frames.height", "30", "--optim.steps", "1", "--optim.batch-size", "2"]
+    tiny += ["--eval-every", "0", "--checkpoint-every", "1"]
+    run = tmp_path / "run"
+    train = ["segmenter", "train", "--config", config, *tiny, "--run-dir", str(run)]
+    assert main([*train, "--no-progress"]) == 0
+    summary = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert (summary["step"], summary["frames"]) == (1, 4)
+    saved = torch.load(run / "latest.pt", weights_only=False)
+    assert saved["config"]["camera_frames"]["width"] == 40
+    assert saved["init_from_source"]["path"].endswith("segmenter_rednet_lite_128.pt")

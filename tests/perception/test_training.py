@@ -2,17 +2,28 @@
 
 from __future__ import annotations
 
+from dataclasses import asdict, replace
 from pathlib import Path
 
 import numpy as np
 import pytest
 import torch
-from perception_testkit import EVERY_AUGMENTATION, tiny_config, tiny_frames
+from perception_testkit import EVERY_AUGMENTATION, TINY_FRAMES, tiny_config, tiny_frames
 
+from xgx.envs.objectnav.frames import render_frames
 from xgx.perception.labels import to_class
 from xgx.perception.model import ModelConfig, RedNetLite
 from xgx.perception.segmenter import LearnedSegmenter
-from xgx.train.segmenter import AugmentConfig, class_weights, learning_rate, make_batch, train
+from xgx.train.segmenter import (
+    AugmentConfig,
+    class_weights,
+    config_from_dict,
+    learning_rate,
+    make_batch,
+    to_network_frames,
+    train,
+    training_frames,
+)
 
 
 def test_network_shapes_and_stride_check() -> None:
@@ -195,3 +206,54 @@ def test_init_from_starts_from_the_weights_with_a_fresh_schedule(tmp_path: Path)
     other.model = replace(other.model, widths=(8, 16, 32))
     with pytest.raises(CheckpointError, match="--init-from .* its network is"):
         train(other, tiny_frames(), None, tmp_path / "d")
+
+
+class _InputRecorder(torch.nn.Module):
+    """A stand-in network that records what it is given and returns zero logits."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.unused = torch.nn.Parameter(torch.zeros(1))  # the segmenter reads its device
+        self.seen: list[tuple[torch.Tensor, torch.Tensor]] = []
+
+    def forward(self, rgb: torch.Tensor, depth: torch.Tensor) -> torch.Tensor:
+        self.seen.append((rgb.clone(), depth.clone()))
+        return torch.zeros(rgb.shape[0], 7, *rgb.shape[-2:])
+
+
+def test_another_cameras_training_frames_are_what_inference_gives_the_network() -> None:
+    # 40x30 frames (a 4:3 camera) into a 32x32 network: the training frames must be the
+    # network's input at inference, up to the uint8 rounding of RGB
+    wide = render_frames(replace(TINY_FRAMES, width=40, height=30), progress=False)
+    recorder = _InputRecorder()
+    seg = LearnedSegmenter(recorder, (32, 32))  # type: ignore[arg-type]
+    seg.predict_batch(wide.rgb, wide.depth_m.astype(np.float32))
+    rgb_in, depth_in = recorder.seen[0]
+    resized = to_network_frames(wide, (32, 32), chunk=3)  # chunks: 3 + 1 frames
+    assert resized.rgb.shape == (4, 32, 32, 3) and resized.rgb.dtype == np.uint8
+    assert resized.depth_m.dtype == wide.depth_m.dtype and resized.semantic.dtype == np.int8
+    got = torch.from_numpy(resized.rgb.astype(np.float32)).permute(0, 3, 1, 2)
+    assert float((got - rgb_in).abs().max()) <= 0.5
+    assert np.array_equal(resized.depth_m.astype(np.float32), depth_in[:, 0].numpy())
+    # the labels come from the pixel the depth came from: the nearest source pixel
+    rows = np.floor(np.arange(32) * 30 / 32).astype(int)
+    cols = np.floor(np.arange(32) * 40 / 32).astype(int)
+    assert np.array_equal(resized.semantic, wide.semantic[:, rows[:, None], cols[None, :]])
+    assert (resized.semantic >= 0).any()
+    assert np.array_equal(resized.pose, wide.pose) and np.array_equal(resized.house, wide.house)
+
+
+def test_camera_frames_are_pooled_after_the_square_ones_and_train() -> None:
+    cfg = replace(
+        tiny_config(4),
+        camera_frames=replace(TINY_FRAMES, width=40, height=30, seed=5),
+        cache_frames=False,
+    )
+    frames = training_frames(cfg)
+    assert frames.rgb.shape == (8, 32, 32, 3)
+    assert np.array_equal(frames.rgb[:4], tiny_frames().rgb)
+    other = render_frames(cfg.camera_frames, progress=False)  # type: ignore[arg-type]
+    assert np.array_equal(frames.semantic[4:], to_network_frames(other, (32, 32)).semantic)
+    assert len(training_frames(replace(cfg, camera_frames=None))) == 4
+    # a config file names them like any other frames
+    assert config_from_dict(asdict(cfg)).camera_frames == cfg.camera_frames

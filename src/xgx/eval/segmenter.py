@@ -2,14 +2,14 @@
 effect of learned vs ground-truth semantics on the last-mile benchmark.
 
 1. Frames: `frames` (validation houses, never seen in training) rendered at the checkpoint's
-   training resolution; scores from the pixel confusion matrix (`scores`), with the segmenter's
-   confidence threshold applied (low-confidence pixels count as "other").
+   training resolution (or `camera`'s); scores from the pixel confusion matrix (`scores`), with
+   the segmenter's confidence threshold applied (low-confidence pixels count as "other").
 2. Last mile: `lastmile_episodes` episodes from `make_episodes("val", houses, per_house,
    SamplingRules(last_mile=True))` (starts 1.2-2.5 m from a goal, goal in view, checked by
    rendering at the same resolution), each run twice with the same `exploit_lastmile` agent:
    goal mask from the ground-truth pass-through and from the learned segmenter. The camera is
-   the segmenter's training resolution (HFOV 79 deg, 0.88 m). Success / SPL with 95% CIs
-   (`xgx.eval.objectnav.summarize`) and the paired outcome counts.
+   the segmenter's training resolution, or `camera` (HFOV 79 deg, 0.88 m). Success / SPL with
+   95% CIs (`xgx.eval.objectnav.summarize`) and the paired outcome counts.
 3. A PNG of validation frames: RGB | ground truth | prediction.
 4. Calibration of the network's softmax on the same frames (`scores.calibration_frames`: the
    reliability curves and ECE of the top label, on all pixels and on the object pixels, and of
@@ -22,7 +22,9 @@ effect of learned vs ground-truth semantics on the last-mile benchmark.
    machine the wall time also holds the waits for the other processes).
 
 `--frames-from-checkpoint` evaluates on the frames the checkpoint validated on during training
-(its `val_frames`: sampled as its training frames were, in validation houses).
+(its `val_frames`: sampled as its training frames were, in validation houses). `--camera 640x480`
+renders the frames and the last mile at another camera (the paper's, a robot's) instead of the
+training resolution; the network sees each frame resized to its input, as at inference.
 
 Writes `out` (JSON, with the exact command), per-episode records next to it
 (`*_lastmile_episodes.jsonl.gz`), `examples_png` and `reliability_png`.
@@ -58,6 +60,7 @@ from xgx.perception.segmenter import (
     Segmenter,
     load_checkpoint,
 )
+from xgx.task.camera import resolution_of
 from xgx.utils.config import from_dict
 from xgx.utils.device import Device, resolve_device
 from xgx.utils.hashing import file_sha256
@@ -92,7 +95,11 @@ class SegmenterEvalConfig:
     min_component_pixels: int = 0
     """drop predicted regions smaller than this many pixels (0: keep all)"""
     frames: FrameConfig = field(default_factory=eval_frames_default)
-    """validation frames (width / height are replaced by the checkpoint's)"""
+    """validation frames (width / height are replaced by `camera`'s)"""
+    camera: str | None = None
+    """the frames' and the last mile's camera: a preset or WxH (`xgx.task.camera`; 640x480 is
+    the paper's), each frame resized to the network's input as at inference; None: the
+    network's input size (its training frames')"""
     frames_from_checkpoint: bool = False
     """evaluate on the checkpoint's own validation frames (its `val_frames`) instead"""
     lastmile_episodes: int = 200
@@ -407,6 +414,8 @@ def main(argv: list[str]) -> int:
     ckpt = load_checkpoint(cfg.checkpoint)
     train_frames = ckpt["config"]["frames"]
     width, height = int(train_frames["width"]), int(train_frames["height"])
+    if cfg.camera is not None:
+        width, height = resolution_of(cfg.camera)
     segmenter = LearnedSegmenter.from_checkpoint(
         cfg.checkpoint, cfg.threshold, cfg.min_component_pixels, cfg.device
     )
@@ -437,6 +446,7 @@ def main(argv: list[str]) -> int:
         "probability_calibration": ckpt.get("calibration"),
         "threshold": cfg.threshold,
         "min_component_pixels": cfg.min_component_pixels,
+        "camera": f"{width}x{height}",
         "val_frames": {**asdict(frames_cfg), "num_frames": len(frames)},
         "per_category": {n: ev["per_class"][n] for n in CLASS_NAMES[1:]},
         "other": ev["per_class"]["other"],

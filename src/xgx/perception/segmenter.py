@@ -113,6 +113,17 @@ def to_tensors(rgb: np.ndarray, depth: np.ndarray) -> tuple[torch.Tensor, torch.
     return rgb_t, depth_t
 
 
+def to_network_input(
+    rgb: torch.Tensor, depth_m: torch.Tensor, hw: tuple[int, int]
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """(B, 3, H, W) RGB and (B, 1, H, W) depth resized to the network's input `hw`: RGB
+    bilinear, depth nearest (an average of depths across an edge is a surface that is not
+    there). The one resize of a frame from another camera, at inference and in training
+    (`xgx.train.segmenter.to_network_frames`)."""
+    rgb = F.interpolate(rgb, hw, mode="bilinear", align_corners=False)
+    return rgb, F.interpolate(depth_m, hw, mode="nearest")
+
+
 def drop_small_components(semantic: np.ndarray, min_pixels: int) -> np.ndarray:
     """Category ids (H, W) with every 8-connected region of one category smaller than
     `min_pixels` set to -1 (speckle of a learned mask: a few goal pixels near the agent are
@@ -275,8 +286,7 @@ class LearnedSegmenter:
         rgb_t, depth_t = (t.to(device) for t in to_tensors(rgb, depth))
         hw = (int(rgb_t.shape[-2]), int(rgb_t.shape[-1]))
         if hw != self.input_hw:
-            rgb_t = F.interpolate(rgb_t, self.input_hw, mode="bilinear", align_corners=False)
-            depth_t = F.interpolate(depth_t, self.input_hw, mode="nearest")
+            rgb_t, depth_t = to_network_input(rgb_t, depth_t, self.input_hw)
         logits = self.network(rgb_t, depth_t)
         if self.calibration is not None:
             logits = self.calibration.apply(logits)

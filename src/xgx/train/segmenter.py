@@ -28,8 +28,11 @@ and on how many cores it runs now), so a run goes on in pieces of at most `--max
 summary line says `finished` false until the last step).
 `--init-from CKPT` starts a new run from another's weights (a longer schedule or more frames
 after a finished run: configs/segmenter_agent_views_long.yaml), with a fresh optimiser and
-schedule. SIGINT/SIGTERM save a checkpoint and stop. Frames are cached under `data/segmenter/` keyed by
-their config.
+schedule. `camera_frames` adds frames of another camera, resized to the network's input as
+inference resizes them (`to_network_frames`): a network trained on square 128x128 frames sees a
+640x480 frame squeezed (its 62.7-degree vertical field in rows that held 79 degrees), so it
+learns that view too (configs/segmenter_cameras.yaml). SIGINT/SIGTERM save a checkpoint and
+stop. Frames are cached under `data/segmenter/` keyed by their config.
 """
 
 from __future__ import annotations
@@ -56,7 +59,13 @@ from xgx.envs.objectnav.noise import DepthNoise, depth_noise, rgb_noise
 from xgx.perception.labels import NUM_CLASSES, to_class
 from xgx.perception.model import ModelConfig, RedNetLite, num_parameters
 from xgx.perception.scores import evaluate_frames
-from xgx.perception.segmenter import LearnedSegmenter, load_checkpoint, model_config
+from xgx.perception.segmenter import (
+    LearnedSegmenter,
+    load_checkpoint,
+    model_config,
+    to_network_input,
+    to_tensors,
+)
 from xgx.utils.checkpoint import CheckpointError, checkpoint_state, set_rng_state
 from xgx.utils.config import (
     RESUME_LATEST,
@@ -135,6 +144,11 @@ class TrainConfig:
     """seed of initialisation and batch sampling"""
     frames: FrameConfig = field(default_factory=FrameConfig)
     val_frames: FrameConfig = field(default_factory=val_frames_default)
+    camera_frames: tyro.conf.AvoidSubcommands[FrameConfig | None] = None
+    """more training frames, from another camera (a robot's 4:3 one: width 160, height 120 has
+    the field of view of 640x480), each resized to the network's input as the segmenter resizes
+    such a frame at inference (`to_network_frames`) and pooled with `frames`; None: none. A
+    config file sets them (configs/segmenter_cameras.yaml); their flags then override it"""
     model: ModelConfig = field(default_factory=ModelConfig)
     optim: OptimConfig = field(default_factory=OptimConfig)
     augment: AugmentConfig = field(default_factory=AugmentConfig)
@@ -190,6 +204,43 @@ def load_config(argv: list[str]) -> TrainConfig:
 
 # ----------------------------------------------------------------------------------------------
 # the phases of a step, each a plain function
+
+
+def to_network_frames(frames: Frames, hw: tuple[int, int], chunk: int = 512) -> Frames:
+    """`frames` of another camera at the network's input `hw` (H, W), as `LearnedSegmenter`
+    sees such a frame at inference (`xgx.perception.segmenter.to_network_input`): RGB bilinear,
+    rounded to the frames' uint8; depth nearest, and the labels nearest, so each pixel keeps
+    the label of the pixel its depth is from. The other arrays (poses, houses) are kept."""
+    rgb, depth, semantic = [], [], []
+    for start in range(0, len(frames), chunk):
+        part = slice(start, start + chunk)
+        rgb_t, depth_t = to_tensors(frames.rgb[part], frames.depth_m[part])
+        rgb_t, depth_t = to_network_input(rgb_t, depth_t, hw)
+        labels = torch.from_numpy(frames.semantic[part].astype(np.float32))[:, None]
+        labels = F.interpolate(labels, hw, mode="nearest")  # ids -1..5: exact in float
+        rgb.append(rgb_t.round().clamp(0, 255).permute(0, 2, 3, 1).numpy().astype(np.uint8))
+        depth.append(depth_t[:, 0].numpy().astype(frames.depth_m.dtype))
+        semantic.append(labels[:, 0].numpy().astype(frames.semantic.dtype))
+    arrays = frames.arrays()
+    arrays.update(rgb=np.concatenate(rgb), depth_m=np.concatenate(depth))
+    arrays["semantic"] = np.concatenate(semantic)
+    return Frames(**arrays)
+
+
+def pool_frames(*parts: Frames) -> Frames:
+    """The frames of `parts` in order, as one set (the same image size)."""
+    names = parts[0].arrays()
+    return Frames(**{k: np.concatenate([p.arrays()[k] for p in parts]) for k in names})
+
+
+def training_frames(cfg: TrainConfig) -> Frames:
+    """`cfg.frames`, and `cfg.camera_frames` at the network's input (`to_network_frames`)
+    after them: rendered, or read from the cache."""
+    frames = load_or_render(cfg.frames, cfg.progress, cfg.cache_frames)
+    if cfg.camera_frames is None:
+        return frames
+    other = load_or_render(cfg.camera_frames, cfg.progress, cfg.cache_frames)
+    return pool_frames(frames, to_network_frames(other, (cfg.frames.height, cfg.frames.width)))
 
 
 def class_weights(semantic: np.ndarray, power: float) -> torch.Tensor:
@@ -524,7 +575,7 @@ def main(argv: list[str]) -> int:
         run_dir = Path(cfg.run_dir or f"runs/segmenter__{cfg.exp_name}__{cfg.seed}__{stamp}")
     torch.set_num_threads(cfg.torch_threads)
     resolve_device(cfg.device)  # before frames are rendered: a missing GPU is one line
-    frames = load_or_render(cfg.frames, cfg.progress, cfg.cache_frames)
+    frames = training_frames(cfg)
     val = load_or_render(cfg.val_frames, cfg.progress, cfg.cache_frames) if cfg.eval_every else None
     try:
         result = train(cfg, frames, val, run_dir, resume=resume)
