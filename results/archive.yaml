@@ -113,6 +113,10 @@ archived:
     produced_by: written by hand
     commit: 5d343eb
     why: the analysis of the operating point at 640x480 beside it (benchmarks/segmenter_camera.sh)
+  - path: results/objectnav/segmenter_cameras/README.md
+    produced_by: written by hand
+    commit: e8ee9fa
+    why: the analysis of the 4:3-view segmenter beside it (benchmarks/segmenter.sh cameras, cameras-eval)
   - path: results/objectnav/policy_runtime/README.md
     produced_by: written by hand
     commit: c81f613
