@@ -7,7 +7,9 @@ the robot: it renders val episodes at the server's resolution (pinned to another
 there is one), sends each frame through `xgx.runtime.client`, executes the reply's action, and
 times each step from request to reply (`round_trip_ms`: what the robot waits, msgpack and
 ZeroMQ included) and inside the server (`server_ms`: the reply's `compute_s`). The first
-`--warmup` steps of each mode are left out. Rendering is not timed.
+`--warmup` steps of each mode are left out. Rendering is not timed. Each mode also lists the
+episodes its steps covered (`episodes`: category, steps per phase, and the outcome of each that
+ended within the timed steps).
 
     benchmarks/serve_latency.sh                      # the full measurement
     .venv/bin/python benchmarks/serve_latency.py --episodes 1 --steps 5 --out /tmp/l.json
@@ -24,6 +26,7 @@ import shutil
 import subprocess
 import sys
 import time
+from collections import Counter
 from pathlib import Path
 from typing import Any
 
@@ -66,19 +69,43 @@ def start_server(
     return proc, line.split()[-1]
 
 
+def episode_record(
+    env: ObjectNavEnv, index: int, steps: int, phases: Counter[str], info: dict[str, Any]
+) -> dict[str, Any]:
+    """Which episode the timed steps covered and how it went: `finished` False where the timed
+    steps ran out first (no outcome then)."""
+    assert env.episode is not None
+    out: dict[str, Any] = {
+        "episode_index": index,
+        "object_category": env.episode.object_category,
+        "steps": steps,
+        "phase_steps": dict(sorted(phases.items())),
+        "finished": "metrics" in info,
+    }
+    if "metrics" in info:
+        m = info["metrics"]
+        out.update(success=bool(m["success"]), spl=round(float(m["spl"]), 4))
+        out["distance_to_goal_m"] = round(float(m["distance_to_goal"]), 3)
+    return out
+
+
 def run_mode(args: argparse.Namespace, env: ObjectNavEnv, mode: str) -> dict[str, Any]:
     proc, endpoint = start_server(args, args.segmenter if mode == "segmenter" else None)
     round_trip: list[float] = []
     server: list[float] = []
     phases: dict[str, list[float]] = {}
     steps = 0
+    episodes: list[dict[str, Any]] = []
     try:
         with NavigatorClient(endpoint, timeout_s=120) as nav:
             for index in range(args.episodes):
+                if steps >= args.steps:
+                    break
                 obs, _ = env.reset(options={"episode_index": index})
                 assert env.episode is not None
                 nav.reset(env.episode.object_category, episode_index=index)
-                done = False
+                done, first, info = False, steps, {}
+                episode_phases: Counter[str] = Counter()
                 while not done and steps < args.steps:
                     p = env.pose
                     semantic = obs["semantic"] if mode == "gt" else None
@@ -92,8 +119,10 @@ def run_mode(args: argparse.Namespace, env: ObjectNavEnv, mode: str) -> dict[str
                         round_trip.append(elapsed)
                         server.append(reply["compute_s"])
                         phases.setdefault(reply["phase"], []).append(elapsed)
-                    obs, _, terminated, truncated, _ = env.step(reply["action"])
+                    episode_phases[reply["phase"]] += 1
+                    obs, _, terminated, truncated, info = env.step(reply["action"])
                     done = terminated or truncated
+                episodes.append(episode_record(env, index, steps - first, episode_phases, info))
             nav.close_server()
         proc.wait(30)
     finally:
@@ -101,6 +130,7 @@ def run_mode(args: argparse.Namespace, env: ObjectNavEnv, mode: str) -> dict[str
             proc.kill()
     return {
         "steps": steps,
+        "episodes": episodes,
         "round_trip_ms": _ms(round_trip),
         "server_ms": _ms(server),
         "round_trip_ms_by_phase": {k: _ms(v) for k, v in sorted(phases.items())},
