@@ -7,7 +7,10 @@ results/objectnav/stop_owner/scale/xgx_exploit_behaviour_s0/latest.pt); `make de
 export. The first shipped agent (benchmarks/finetune.sh's run, the paper's STOP ownership) is
 kept beside it (results/archive.yaml). The export is `xgx.agents.policy_agent.export_policy`: the trainer's checkpoint
 without its optimiser state and training curve (what `load_policy` needs, plus the training
-config and progress), with `exported_from` (the path as given here) and its sha256.
+config and progress), with `exported_from` (the path as given here) and its sha256, and
+`inference` (`INFERENCE`): the hand-over distance chosen on val for running it
+(`benchmarks/inference.sh choices`, results/objectnav/inference/), which `--agent policy` runs
+where no `delta_m` option is given.
 
     .venv/bin/python benchmarks/export_agent.py           # the run's latest.pt -> results/objectnav/xgx_cpu.pt
     .venv/bin/python benchmarks/export_agent.py --check   # is the committed file that run's export?
@@ -31,11 +34,24 @@ from xgx.utils.checkpoint import read_checkpoint
 
 RUN_CHECKPOINT = "results/objectnav/stop_owner/scale/xgx_exploit_behaviour_s0/latest.pt"
 SHIPPED = "results/objectnav/xgx_cpu.pt"
+INFERENCE = {
+    "handover": "frontier",
+    "delta_m": 7.0,
+    "chosen_on": {
+        "split": "val",
+        "dataset": "data/objectnav/val_g6_100x4.json.gz",
+        "episodes": 400,
+        "command": "benchmarks/inference.sh choices",
+        "table": "results/objectnav/inference/table.json",
+    },
+}
+"""how the export is run by default: the frontier hand-over at goal range <= 7 m instead of
+the preset's 5 m (val SPL +0.020 [0.009, 0.032] paired, success unchanged)"""
 
 
 def export(checkpoint: str, out: str) -> dict[str, Any]:
     """Write the export of `checkpoint` to `out`; what it holds."""
-    export_policy(checkpoint, out)
+    export_policy(checkpoint, out, inference=INFERENCE)
     state = read_checkpoint(Path(out))
     return {
         "out": out,
@@ -43,6 +59,7 @@ def export(checkpoint: str, out: str) -> dict[str, Any]:
         "exported_from": state["exported_from"],
         "exported_from_sha256": state["exported_from_sha256"],
         "progress": state.get("progress"),
+        "inference": state.get("inference"),
     }
 
 

@@ -18,12 +18,12 @@ from __future__ import annotations
 
 import gzip
 import json
-import math
 import sys
 from pathlib import Path
 from typing import Any
 
 from xgx.eval.failures import breakdown
+from xgx.task.metrics import paired_difference
 
 ROWS = {
     "seg_erode3": "learned segmenter, the mask eroded by 3 frame pixels (what ran before: the "
@@ -78,17 +78,6 @@ def row(stem: str) -> dict[str, Any]:
     }
 
 
-def paired(a: dict[str, dict[str, Any]], b: dict[str, dict[str, Any]], key: str) -> dict:
-    """b - a per common episode: mean and a normal 95% interval."""
-    common = sorted(set(a) & set(b))
-    d = [float(b[k][key]) - float(a[k][key]) for k in common]
-    n = len(d)
-    mean = sum(d) / n
-    sd = math.sqrt(sum((x - mean) ** 2 for x in d) / (n - 1)) if n > 1 else float("nan")
-    half = 1.96 * sd / math.sqrt(n)
-    return {"episodes": n, "mean": mean, "ci95": [mean - half, mean + half]}
-
-
 def main(out: Path) -> dict[str, Any]:
     table: dict[str, Any] = {"rows": {}, "references_128": {}}
     for name, what in ROWS.items():
@@ -102,7 +91,7 @@ def main(out: Path) -> dict[str, Any]:
     for pair, (first, second) in PAIRS.items():
         if {first, second} <= set(stems):
             a, b = load_records(stems[first]), load_records(stems[second])
-            table[pair] = {k: paired(a, b, k) for k in ("success", "spl")}
+            table[pair] = {k: paired_difference(a, b, k) for k in ("success", "spl")}
             table[pair]["gained"] = sum(b[k]["success"] > a[k]["success"] for k in a if k in b)
             table[pair]["lost"] = sum(b[k]["success"] < a[k]["success"] for k in a if k in b)
     if "erode15_minus_erode3" in table:

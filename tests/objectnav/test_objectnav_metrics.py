@@ -28,6 +28,15 @@ def test_confidence_intervals() -> None:
     assert p == 1.0 and hi == pytest.approx(1.0) and 0.95 < lo < 0.97
 
 
+def test_paired_difference_over_the_common_episodes() -> None:
+    a = {"1": {"spl": 0.5}, "2": {"spl": 0.2}, "3": {"spl": 0.9}, "only_a": {"spl": 1.0}}
+    b = {"1": {"spl": 0.7}, "2": {"spl": 0.2}, "3": {"spl": 0.6}, "only_b": {"spl": 0.0}}
+    d = metrics.paired_difference(a, b, "spl")  # differences 0.2, 0, -0.3
+    half = 1.96 * float(np.std([0.2, 0.0, -0.3], ddof=1)) / math.sqrt(3)
+    assert d["episodes"] == 3 and d["mean"] == pytest.approx(-0.1 / 3)
+    assert d["ci95"] == pytest.approx([-0.1 / 3 - half, -0.1 / 3 + half])
+
+
 def _room(n: int = 100) -> tuple[np.ndarray, np.ndarray]:
     nav = np.ones((n, n), bool)
     return nav, np.zeros_like(nav)

@@ -143,6 +143,9 @@ class CompositeAgent:
         """who may call STOP, for the record (`xgx.policy.stop`; set by `--agent policy`)"""
         self.handover: str | None = None
         """the hand-over preset, for the record (`xgx.exploit.handover`; set by the agents)"""
+        self.handover_distance: dict[str, Any] | None = None
+        """the switch distance run (metres) and where it came from, for the record (set by
+        `--agent policy`: option, checkpoint or preset)"""
         self.operating_point: dict[str, Any] | None = None
         """the learned segmenter's effective operating point and where each setting came from,
         for the record (`xgx.perception.segmenter`; set by `--agent policy`; None: none)"""

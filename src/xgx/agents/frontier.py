@@ -227,4 +227,8 @@ def frontier_expert(
     explorer = FrontierExplorer(camera, tilt_rad=tilt.initial_rad, task=task)
     agent = CompositeAgent(explorer, camera, switch, exploit, tilt=tilt, task=task)
     agent.handover = handover
+    agent.handover_distance = {
+        "delta_m": switch.delta_m,
+        "from": "preset" if delta_m is None else "option",
+    }
     return agent

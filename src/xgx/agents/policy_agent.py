@@ -44,8 +44,10 @@ from xgx.policy.stop import (
     owner_of,
 )
 from xgx.task.embodiment import mismatch_warning, recorded_embodiment
+from xgx.task.spec import MOVE_FORWARD
 from xgx.utils.checkpoint import CheckpointError, read_checkpoint
 from xgx.utils.device import Device, resolve_device
+from xgx.utils.options import check_choice
 from xgx.utils.seeding import episode_seed
 
 OBS_KEYS = ("rgb", "depth", "objectgoal", "gps", "compass")
@@ -105,8 +107,20 @@ def checkpoint_handover(path: str | Path) -> HandoverPreset:
     return "frontier" if recorded == "frontier" else "xgx"
 
 
+def checkpoint_handover_distance(path: str | Path, handover: str) -> float | None:
+    """The hand-over distance the checkpoint's `inference` record chose for `handover` (metres,
+    `export_policy`'s `inference`), or None: none recorded, or recorded for another preset."""
+    recorded = read_checkpoint(Path(path), required={"model"}).get("inference") or {}
+    if recorded.get("handover") != handover or recorded.get("delta_m") is None:
+        return None
+    return float(recorded["delta_m"])
+
+
 def export_policy(
-    checkpoint: str | Path, out: str | Path, convert_stop_to: StopOwner | None = None
+    checkpoint: str | Path,
+    out: str | Path,
+    convert_stop_to: StopOwner | None = None,
+    inference: Mapping[str, Any] | None = None,
 ) -> Path:
     """An IL or RL checkpoint without optimiser state and training curve (a third of the size),
     for shipping: what `load_policy` needs, plus where it came from (`exported_from`, its
@@ -115,7 +129,12 @@ def export_policy(
     `convert_stop_to`: the explicit conversion to another STOP ownership, written into the
     export (its `stop_owner`; the weights are unchanged, the conversion only masks or unmasks
     the STOP logit, `xgx.policy.stop`) with `stop_owner_converted_from` saying what it was
-    trained with, so the export runs under the new ownership without `convert_stop`."""
+    trained with, so the export runs under the new ownership without `convert_stop`.
+
+    `inference`: settings chosen for running the export, recorded as its `inference` and used
+    by `policy_agent` where no option gives them: `handover` (the preset they apply to) and
+    `delta_m` (its hand-over distance, metres), with `chosen_on` saying where they were
+    measured."""
     from xgx.utils.hashing import file_sha256
 
     state = read_checkpoint(Path(checkpoint), required={"model", "policy_config"})
@@ -129,6 +148,7 @@ def export_policy(
         "stop_owner",
         "stop_owner_converted_from",
         "embodiment",
+        "inference",
     )
     slim = {k: state[k] for k in keep if k in state}
     slim["exported_from"] = str(checkpoint)
@@ -137,6 +157,12 @@ def export_policy(
     if convert_stop_to is not None and check_owner_name(convert_stop_to) != trained:
         slim["stop_owner"] = convert_stop_to
         slim["stop_owner_converted_from"] = state.get("stop_owner_converted_from", trained)
+    if inference is not None:
+        check_choice("hand-over preset", inference.get("handover"), HandoverPreset)
+        if not float(inference["delta_m"]) > 0:
+            raise ValueError(f"inference delta_m must be > 0, not {inference['delta_m']}")
+        slim.pop("inference", None)  # after the rest, where the committed export has it
+        slim["inference"] = dict(inference)
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     torch.save(slim, out)
@@ -162,11 +188,24 @@ class PolicyExplorer:
         deterministic: bool = False,
         seed: int = 0,
         runtime: PolicyRuntime = "eager",
+        temperature: float = 1.0,
+        unstick_m: float = 0.0,
     ) -> None:
+        if not temperature > 0:
+            raise ValueError(
+                f"temperature must be > 0 (argmax is deterministic=true): {temperature}"
+            )
         self.policy = policy
         self.step = PolicyStep(policy, runtime)
         """the policy's step as `runtime` runs it (`xgx.policy.runtime`)"""
         self.deterministic = deterministic
+        self.temperature = float(temperature)
+        """samples from softmax(logits / temperature): 1 is the policy's own distribution,
+        below 1 sharper (towards argmax, `deterministic`)"""
+        self.unstick_m = float(unstick_m)
+        """> 0: after a MOVE_FORWARD that moved the agent less than this (metres, by GPS), the
+        next action is not MOVE_FORWARD (its probability set to 0, the rest renormalised); 0:
+        off"""
         self.stop_owner: str | None = None
         """who may call STOP (`xgx.policy.stop`); the policy's head masks what it forbids"""
         self.seed = seed
@@ -183,13 +222,19 @@ class PolicyExplorer:
         self.prev_action = torch.zeros(1, dtype=torch.long, device=device)
         self.start = torch.ones(1, dtype=torch.bool, device=device)
         self.last_probs: np.ndarray | None = None
+        self._last_gps: np.ndarray | None = None
 
     @torch.no_grad()
     def act(self, obs: dict[str, Any]) -> int:
         device = self.policy.device
         batch = {k: v.to(device) for k, v in obs_to_batch(obs).items()}
         logits, _, self.hidden = self.step(batch, self.hidden, self.start, self.prev_action)
+        if self.temperature != 1.0:  # a forbidden action's -inf stays -inf
+            logits = logits / self.temperature
         probs = torch.softmax(logits[0], -1).cpu()  # sampled on the CPU, whatever the device
+        if self.unstick_m > 0 and self._blocked(obs) and probs[MOVE_FORWARD] < 1:
+            probs[MOVE_FORWARD] = 0.0
+            probs = probs / probs.sum()
         self.last_probs = probs.numpy()
         if self.deterministic:
             action = int(probs.argmax())
@@ -197,6 +242,15 @@ class PolicyExplorer:
             action = int(torch.multinomial(probs, 1, generator=self.generator))
         self.observe(action)
         return action
+
+    def _blocked(self, obs: dict[str, Any]) -> bool:
+        """Whether the last executed action was a MOVE_FORWARD that moved less than
+        `unstick_m` (GPS, metres); remembers this step's position for the next."""
+        gps = np.asarray(obs["gps"], dtype=np.float64).reshape(-1)[:2]
+        last, self._last_gps = self._last_gps, gps
+        if last is None or int(self.prev_action[0]) != MOVE_FORWARD:
+            return False
+        return bool(np.hypot(*(gps - last)) < self.unstick_m)
 
     def observe(self, action: int) -> None:
         """The action executed this step (the exploit module's on its steps)."""
@@ -232,11 +286,19 @@ def policy_agent(
     goal_erode_px: int | None = None,
     axes_chord_samples: int | None = None,
     goal_erode_min_px: int | None = None,
+    temperature: float = 1.0,
+    unstick_m: float = 0.0,
 ) -> PolicyExplorer | CompositeAgent:
     """`--agent policy`: options `checkpoint` (path), `exploit` (decomposition at inference;
     default: on where only the exploit module stops, `stop_owner=exploit`, else off),
-    `deterministic` (argmax), `seed` (sampling), `delta_m` (the switch distance; default the
-    hand-over preset's, 2.5 m for 'xgx'),
+    `deterministic` (argmax), `seed` (sampling), `temperature` (sampling from
+    softmax(logits / temperature): 1, the default, is the policy's own distribution; below 1
+    sharper, between it and `deterministic`), `unstick_m` (> 0: after a MOVE_FORWARD that moved
+    less than this, by GPS, the explorer's next action is not MOVE_FORWARD; 0, the default:
+    off), `delta_m` (the switch distance; default: the
+    checkpoint's `inference` record for the hand-over in use, `checkpoint_handover_distance`,
+    else the hand-over preset's, 2.5 m for 'xgx', 5 m for 'frontier'; the summary's
+    `handover_distance` says which),
     `stop_owner` (who may call STOP, `xgx.policy.stop`; default: the one the checkpoint was
     trained with; another one is an error unless `convert_stop=true`), `explorer_stop` (false:
     the conversion to `stop_owner=exploit`, only the exploit module stops, as the frontier
@@ -298,7 +360,7 @@ def policy_agent(
         raise ValueError(f"stop_owner={owner}: only the exploit module stops, so exploit=true")
     if policy_runtime is None:
         policy_runtime = DEFAULT_POLICY_RUNTIME if loaded else "eager"
-    explorer = PolicyExplorer(policy, deterministic, seed, runtime=policy_runtime)
+    explorer = PolicyExplorer(policy, deterministic, seed, policy_runtime, temperature, unstick_m)
     explorer.stop_owner = owner
     if not exploit:
         if segmenter is not None or segmenter_runtime is not None:
@@ -330,6 +392,10 @@ def policy_agent(
         goal_erode_px = point["goal_erode_frame_px"]
     if handover is None:
         handover = "xgx" if checkpoint is None else checkpoint_handover(checkpoint)
+    delta_from = "option" if delta_m is not None else "preset"
+    if delta_m is None and checkpoint is not None:
+        delta_m = checkpoint_handover_distance(checkpoint, handover)
+        delta_from = "preset" if delta_m is None else "checkpoint"
     fields = module_fields(goal_erode_px=goal_erode_px, axes_chord_samples=axes_chord_samples)
     switch, exploit_cfg = handover_configs(handover, exploit_rules, delta_m, **fields)
     if goal_erode_min_px is not None and exploit_cfg.goal_erode_px < int(goal_erode_min_px):
@@ -348,6 +414,7 @@ def policy_agent(
     )
     agent.stop_owner = owner
     agent.handover = handover
+    agent.handover_distance = {"delta_m": switch.delta_m, "from": delta_from}
     # what the goal is seen with, for the record (the eval summary reads it)
     agent.operating_point = point
     return agent

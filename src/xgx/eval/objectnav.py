@@ -349,6 +349,8 @@ def evaluate_into(
     facts["stop_owner"] = getattr(agent, "stop_owner", None)
     # when the exploit module takes over (`xgx.exploit.handover`; None: an agent without one)
     facts["handover"] = getattr(agent, "handover", None)
+    # its switch distance (metres) and where it came from (option, checkpoint or preset)
+    facts["handover_distance"] = getattr(agent, "handover_distance", None)
     # the learned segmenter's operating point as run (`xgx.perception.segmenter`; None: none)
     facts["operating_point"] = getattr(agent, "operating_point", None)
     # how a learned segmenter's network ran (`xgx.perception.segmenter.RUNTIMES`; None: none)

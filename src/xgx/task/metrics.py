@@ -20,7 +20,8 @@ poses are (x_m, y_m, yaw_rad) with yaw counter-clockwise from +x.
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -152,6 +153,16 @@ def mean_ci95(values: Sequence[float]) -> tuple[float, float, float]:
         return (m, m, m)
     half = 1.96 * float(v.std(ddof=1)) / math.sqrt(v.size)
     return (m, m - half, m + half)
+
+
+def paired_difference(
+    a: Mapping[str, Mapping[str, Any]], b: Mapping[str, Mapping[str, Any]], key: str
+) -> dict[str, Any]:
+    """`b[e][key] - a[e][key]` over the episodes `e` both hold (records by episode id): the
+    number of episodes, the mean and its normal 95% interval (`mean_ci95`)."""
+    common = sorted(set(a) & set(b))
+    mean, low, high = mean_ci95([float(b[k][key]) - float(a[k][key]) for k in common])
+    return {"episodes": len(common), "mean": mean, "ci95": [low, high]}
 
 
 def wilson_ci95(successes: int, n: int) -> tuple[float, float, float]:

@@ -1,0 +1,95 @@
+#!/usr/bin/env bash
+# The shipped XGX agent's inference choices (issue 21: its SPL against frontier's), from the repo
+# root on 2 CPU cores. Every evaluation: the 400 episodes of val (choices) or test (the final
+# table only, never a choice), 128x128, ground-truth semantics unless a name says seg, the
+# exploit module's default rules, `--jobs 2`, ~3 min each. Results: results/objectnav/inference/
+# (NAME.json, the summary; NAME_episodes.jsonl.gz, the per-episode records for paired
+# differences), table.json / table.md from benchmarks/inference_report.py.
+#   benchmarks/inference.sh choices        # (c) seed 0 (the shipped agent) on val under each
+#                                          # choice: sampling temperature, unstick, hand-over
+#                                          # distance (~25 min)
+#   benchmarks/inference.sh chosen [val|test]  # the chosen hand-over distance ($CHOSEN) and the
+#                                          # preset's, for (c) seeds 0 and 1, the RL start and
+#                                          # frontier; on val also the learned segmenter (~30 min)
+#   benchmarks/inference.sh check          # the shipped agent's default (its recorded distance)
+#                                          # on 40 val episodes (~20 s)
+#   benchmarks/inference.sh report         # table.json, table.md
+# An evaluation whose summary exists is kept (--resume; rerun after `rm -r runs/eval/inference_*`).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+export MUJOCO_GL=egl
+XGX=.venv/bin/xgx
+OUT=results/objectnav/inference
+VAL=data/objectnav/val_g6_100x4.json.gz  # the 400 val episodes of every ObjectNav table
+TEST=data/objectnav/test_g6_100x4.json.gz  # 400 test-split episodes: the final table only
+SHIPPED=results/objectnav/xgx_cpu.pt  # (c) seed 0's export
+SEED1=results/objectnav/stop_owner/scale/xgx_exploit_behaviour_s1/latest.pt
+IL=results/objectnav/stop_owner/il_explorer.pt  # the RL start (converted below, as Table 2 runs it)
+SEG=results/objectnav/segmenter_rednet_lite_128.pt
+PRESET=5.0  # the frontier hand-over preset's distance (goal range, m), which the RL runs trained
+# with; every row names its distance, so that a row means the same whatever the agent's default
+CHOSEN=7.0  # the hand-over distance chosen on val (`choices`; the rows named delta7)
+mkdir -p "$OUT"
+
+ev() {  # split name agent-and-options...: 400 episodes (EPISODES=N: fewer)
+  local split=$1 name=$2 data=$VAL
+  shift 2
+  [ "$split" = test ] && data=$TEST
+  [ -f "$VAL" ] || $XGX dataset make --split val --houses 100 --episodes-per-house 4 --out "$VAL"
+  [ -f "$TEST" ] || $XGX dataset make --split test --houses 100 --episodes-per-house 4 --out "$TEST"
+  local run=runs/eval/inference_${split}_$name
+  if [ ! -s "$run/summary.json" ]; then
+    $XGX eval "$@" --dataset "$data" --episodes "${EPISODES:-400}" --camera 128 --jobs 2 --no-progress \
+      --resume --out-dir "$run" --json >/dev/null
+  fi
+  cp "$run/summary.json" "$OUT/${split}_${name}.json"
+  gzip -nc "$run/episodes.jsonl" >"$OUT/${split}_${name}_episodes.jsonl.gz"
+}
+
+policy() {  # split name checkpoint options...: the policy agent (with the exploit module)
+  ev "$1" "$2" --agent policy --agent-option checkpoint="$3" "${@:4}"
+}
+
+choices() {
+  local at=(handover=frontier delta_m="$PRESET")
+  policy val s0 "$SHIPPED" "${at[@]}"
+  policy val s0_temp0.5 "$SHIPPED" "${at[@]}" temperature=0.5
+  policy val s0_temp0.7 "$SHIPPED" "${at[@]}" temperature=0.7
+  policy val s0_unstick "$SHIPPED" "${at[@]}" unstick_m=0.1
+  policy val s0_unstick_temp0.5 "$SHIPPED" "${at[@]}" unstick_m=0.1 temperature=0.5
+  policy val s0_delta7 "$SHIPPED" handover=frontier delta_m=7.0
+  policy val s0_delta9 "$SHIPPED" handover=frontier delta_m=9.0
+}
+
+chosen() {  # split: each agent at the preset's distance and at the chosen one
+  # -> $OUT/{val,test}_{s0,s1,il_start,frontier}{,_delta7}{.json,_episodes.jsonl.gz},
+  #    $OUT/val_seg_s0{,_delta7}{.json,_episodes.jsonl.gz}
+  local at=(handover=frontier delta_m="$PRESET") to=(handover=frontier delta_m="$CHOSEN")
+  local convert=(exploit=true stop_owner=exploit convert_stop=true)
+  policy "$1" s0 "$SHIPPED" "${at[@]}"
+  policy "$1" s1 "$SEED1" "${at[@]}"
+  policy "$1" il_start "$IL" "${convert[@]}" "${at[@]}"
+  ev "$1" frontier --agent frontier --agent-option "${at[@]}"
+  policy "$1" s0_delta7 "$SHIPPED" "${to[@]}"
+  policy "$1" s1_delta7 "$SEED1" "${to[@]}"
+  policy "$1" il_start_delta7 "$IL" "${convert[@]}" "${to[@]}"
+  ev "$1" frontier_delta7 --agent frontier --agent-option "${to[@]}"
+  if [ "$1" = val ]; then  # the learned segmenter at its recorded operating point
+    policy val seg_s0 "$SHIPPED" segmenter="$SEG" "${at[@]}"
+    policy val seg_s0_delta7 "$SHIPPED" segmenter="$SEG" "${to[@]}"
+  fi
+}
+
+check() {  # the shipped agent with no hand-over option (its recorded distance) on 40 val
+  # episodes, to compare with val_s0_delta7 (report: default_check)
+  # -> $OUT/val_default_check{.json,_episodes.jsonl.gz}
+  EPISODES=40 policy val default_check "$SHIPPED"
+}
+
+case "${1:-}" in
+  choices) choices ;;
+  check) check ;;
+  chosen) chosen "${2:-val}" ;;
+  report) .venv/bin/python benchmarks/inference_report.py "$OUT" ;;  # -> $OUT/table.json, $OUT/table.md
+  *) sed -n 2,16p "$0"; exit 2 ;;
+esac
