@@ -121,3 +121,7 @@ archived:
     produced_by: written by hand
     commit: c81f613
     why: the analysis of the policy-runtime comparison beside it (benchmarks/policy_runtime.sh)
+  - path: results/objectnav/inference/README.md
+    produced_by: written by hand
+    commit: a155bed
+    why: the analysis of the shipped agent's inference choices beside it (benchmarks/inference.sh)
