@@ -18,6 +18,8 @@
 #   benchmarks/segmenter_camera.sh cameras # the segmenter taught the 4:3 camera too
 #                                          # (benchmarks/segmenter.sh cameras) at SEG's point,
 #                                          # at 640x480 and at 128x128 (~20 + 8 min)
+#   benchmarks/segmenter_camera.sh strict  # the shipped segmenter with stricter evidence
+#                                          # (4 frames at 0.97) at 640x480 (~20 min)
 #   benchmarks/segmenter_camera.sh report  # table.json (benchmarks/segmenter_camera_report.py)
 # Writes results/objectnav/segmenter_camera/. An evaluation whose summary exists is kept
 # (--resume: rerun after `rm -r runs/eval/segmenter_camera_*`). CPU only; check `uptime` first.
@@ -80,11 +82,21 @@ cameras() {
   ev cameras_seg_128 400 128 segmenter="$cand" "${point[@]}" goal_erode_px=3
 }
 
+strict() {
+  # the shipped segmenter at 640x480 with stricter goal evidence than its point (4 frames at
+  # 0.97, the strictest of the sweep's grid; the point's 3 frames at 0.8 were chosen at
+  # 128x128): do the wrong-object stops at this camera yield to confirmation? At the 5 m
+  # hand-over of seg_erode15, its comparison (the shipped agent records 7 m since a155bed)
+  ev seg_strict 400 640x480 segmenter="$SEG" confirm_frames=4 confirm_probability=0.97 \
+    handover=frontier delta_m=5.0
+}
+
 case "${1:-}" in
   eval) evals ;;
   check) checks ;;
   robot) robot ;;
   cameras) cameras ;;
+  strict) strict ;;
   report) .venv/bin/python benchmarks/segmenter_camera_report.py "$OUT" >/dev/null ;;  # -> results/objectnav/segmenter_camera/table.json
-  *) sed -n 2,23p "$0"; exit 2 ;;
+  *) sed -n 2,25p "$0"; exit 2 ;;
 esac

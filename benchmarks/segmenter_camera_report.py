@@ -38,6 +38,8 @@ ROWS = {
     "cameras_seg": "the segmenter taught the 4:3 camera too (../segmenter_cameras/candidate.pt) "
     "at the shipped one's point, eroded by 15 frame pixels",
     "cameras_seg_128": "the same at 128x128 (eroded by 3 pixels)",
+    "seg_strict": "the shipped segmenter with stricter goal evidence (4 frames at 0.97, the "
+    "sweep's strictest), eroded by 15 frame pixels, the 5 m hand-over",
 }
 REFERENCES = {
     "seg_128": "results/objectnav/policy_runtime/seg_onnxruntime",
@@ -49,6 +51,7 @@ PAIRS = {
     "robot_erode15_minus_robot": ("seg_robot", "seg_robot_erode15"),
     "cameras_minus_shipped": ("seg_erode15", "cameras_seg"),
     "cameras_minus_shipped_128": ("seg_128", "cameras_seg_128"),
+    "strict_minus_shipped": ("seg_erode15", "seg_strict"),
 }
 """b - a over the same episodes: NAME: (a, b), each a row or a reference"""
 
