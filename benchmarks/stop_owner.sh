@@ -212,11 +212,14 @@ declare -A SCALE=(
   [xgx_explorer_executed_s0]="xgx explorer executed 0"
   [ppo_explorer_s0]="ppo explorer executed 0"
   [ppo_explorer_s1]="ppo explorer executed 1"
+  # an extra, labelled row: (c) seed 0 paid its episodes' SPL instead of success (--reward spl,
+  # a shaped reward, xgx.envs.objectnav.reward); not in the queue
+  [xgx_exploit_behaviour_splreward_s0]="xgx exploit behaviour 0 spl"
 )
 
 scale() {  # name minutes: one piece of at most `minutes`; the committed checkpoint is replaced
   if finished "$1"; then echo "scale $1: finished" >&2; return 0; fi
-  read -r mode owner logprob seed <<<"${SCALE[$1]}"
+  read -r mode owner logprob seed reward <<<"${SCALE[$1]}"
   local resume=(--resume)
   mkdir -p "$OUT/scale/$1" "runs/train/scale_$1"
   if [ ! -f "runs/train/scale_$1/latest.pt" ] && [ -f "$OUT/scale/$1/latest.pt" ]; then
@@ -224,7 +227,7 @@ scale() {  # name minutes: one piece of at most `minutes`; the committed checkpo
   fi
   OMP_NUM_THREADS=1 .venv/bin/torchrun --nproc_per_node=2 --master_port=29533 -m xgx.cli train \
     --config configs/scale_stop_owner.yaml --mode "$mode" --stop-owner "$owner" \
-    --convert-stop --ppo.teacher-logprob "$logprob" --seed "$seed" \
+    --convert-stop --ppo.teacher-logprob "$logprob" --seed "$seed" --reward "${reward:-success}" \
     --run-dir "runs/train/scale_$1" --max-minutes "$2" --no-progress "${resume[@]}" \
     >"runs/train/scale_$1/train.json"  # copied when the piece ends: the committed one stays whole
   cp "runs/train/scale_$1/train.json" "$OUT/scale/$1/train.json"

@@ -113,7 +113,14 @@ STOP_OWNER_RUNS = {
 def test_the_stop_owner_configs_keep_their_meaning(name: str) -> None:
     cfg = load_config(["--config", str(ROOT / "configs" / f"{name}.yaml")])
     new = leaves(asdict(cfg))
-    old = {**STOP_OWNER_RUNS[name], "resume": None, "overwrite": False, "device": "auto"}
+    # settings added since, at the values these runs had (the paper's reward was the only one)
+    old = {
+        **STOP_OWNER_RUNS[name],
+        "resume": None,
+        "overwrite": False,
+        "device": "auto",
+        "reward": "success",
+    }
     assert new == old
 
 
@@ -146,8 +153,14 @@ def test_committed_yaml_gives_the_old_effective_config(name: str) -> None:
     new = leaves(asdict(cfg))
     old = leaves(OLD_FLAT[name])
     assert {k: new[k] for k in old} == old
-    assert set(new) - set(old) == {"resume", "overwrite", "device"}  # the only new settings
-    assert (new["resume"], new["overwrite"], new["device"]) == (None, False, "auto")
+    # the only new settings, at the values of then (success: the only reward)
+    assert set(new) - set(old) == {"resume", "overwrite", "device", "reward"}
+    assert (new["resume"], new["overwrite"], new["device"], new["reward"]) == (
+        None,
+        False,
+        "auto",
+        "success",
+    )
 
 
 def test_unknown_keys_and_literal_values_are_refused_by_name(tmp_path: Path) -> None:

@@ -109,6 +109,7 @@ def _make_env(cfg: TrainConfig, parent_pid: int) -> Callable[[], Any]:
         from xgx.agents.guided import GuidedObjectNav
         from xgx.envs.objectnav import dataset as ds
         from xgx.envs.objectnav.env import ObjectNavEnv
+        from xgx.envs.objectnav.reward import with_reward
         from xgx.exploit.handover import handover
         from xgx.train.timing import StepSeconds
 
@@ -123,10 +124,11 @@ def _make_env(cfg: TrainConfig, parent_pid: int) -> Callable[[], Any]:
             episode_order="random",
             scene_repeat_episodes=cfg.env.scene_repeat_episodes,
         )
+        paid = with_reward(env, cfg.env.reward)
         e = cfg.exploit
         switch, exploit = handover(e.handover, e.exploit_rules, e.delta_m)
         guided = GuidedObjectNav(
-            StepSeconds(env, SIM_SECONDS),
+            StepSeconds(paid, SIM_SECONDS),
             propose=cfg.mode == "xgx",
             switch=switch,
             exploit=exploit,

@@ -31,6 +31,7 @@ from typing import Literal
 import tyro
 
 from xgx.algo.ppo import PPOConfig
+from xgx.envs.objectnav.reward import Reward
 from xgx.exploit.handover import DEFAULT_DELTA_M, HandoverPreset
 from xgx.exploit.module import ExploitRules, resolve_exploit_rules
 from xgx.policy.stop import StopOwner
@@ -109,6 +110,9 @@ class EnvConfig:
     """consecutive episodes an environment draws from one house (Habitat trains the same way:
     its episode iterator groups by scene and switches after 10,000 steps); a house switch
     costs a scene load and a compile, a repeat neither (`xgx bench train`)"""
+    reward: Reward = "success"
+    """what the trainer is paid (`xgx.envs.objectnav.reward`): success (the paper's sparse
+    reward) or spl (a successful episode's SPL instead of 1: a shaped reward, label its rows)"""
 
 
 @dataclass
