@@ -8,11 +8,14 @@ layers register their commands here without touching each other's code.
 Bad input (a `ValueError`, e.g. a malformed dataset or agent option, a `FileNotFoundError`, or a
 `CheckpointError`) is reported here, once for every command: one line `xgx COMMAND: message` on
 stderr and exit status 2. Any other exception is a bug and keeps its traceback; `--debug`
-anywhere on the command line, or `XGX_DEBUG=1`, shows the traceback of bad input too.
+anywhere on the command line, or `XGX_DEBUG=1`, shows the traceback of bad input too. A fatal
+signal (a segfault in native code) prints the Python stack of every thread (`faulthandler`).
 """
 
 from __future__ import annotations
 
+import contextlib
+import faulthandler
 import importlib
 import os
 import sys
@@ -100,6 +103,9 @@ def one_line(exc: BaseException) -> str:
 
 def main(argv: Sequence[str] | None = None) -> int:
     os.environ.setdefault("MUJOCO_GL", "egl")
+    if not faulthandler.is_enabled():  # a segfault in native code prints the Python stack
+        with contextlib.suppress(AttributeError, OSError, ValueError):  # stderr without a file
+            faulthandler.enable(all_threads=True)
     keep_large_allocations()  # large blocks stay in the heap (`xgx.utils.memory`)
     args = list(sys.argv[1:] if argv is None else argv)
     debug = DEBUG_FLAG in args or os.environ.get(DEBUG_ENV, "").strip().lower() in TRUE_WORDS

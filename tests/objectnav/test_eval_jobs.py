@@ -132,3 +132,87 @@ def test_episode_streams_depend_on_seed_and_index_only() -> None:
     b.seed_episode(5)
     assert [a.act({}) for _ in range(30)] == [b.act({}) for _ in range(30)]
     assert first != [b.act({}) for _ in range(20)]
+
+
+PLUGIN = '''
+"""An agent of a test's own, for `--agent plugin_agent:make`."""
+import faulthandler
+
+
+class Agent:
+    def __init__(self, env, crash_at: int = -1) -> None:
+        self.crash_at, self.index = crash_at, -1
+
+    def seed_episode(self, index: int) -> None:
+        self.index = index
+
+    def reset(self) -> None:
+        pass
+
+    def act(self, obs) -> int:
+        if self.index == self.crash_at:
+            faulthandler._sigsegv()  # what a bug in native code does to the process
+        return 0  # STOP
+
+
+def make(env, crash_at: int = -1) -> Agent:
+    return Agent(env, crash_at)
+'''
+
+
+@pytest.fixture
+def plugin(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> str:
+    """The module above on the path of this process and of the workers it spawns."""
+    (tmp_path / "plugin_agent.py").write_text(PLUGIN)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    monkeypatch.setenv("PYTHONPATH", os.pathsep.join([str(tmp_path), *sys.path]))
+    return "plugin_agent:make"
+
+
+def test_an_agent_of_ones_own_runs_by_module_path(
+    small_dataset: str, tmp_path: Path, plugin: str
+) -> None:
+    out = tmp_path / "own"
+    args = ["--agent", plugin, "--dataset", small_dataset, "--camera", "32x32"]
+    assert objectnav.main([*args, "--episodes", "2", "--no-progress", "--out-dir", str(out)]) == 0
+    records = [json.loads(r) for r in (out / "episodes.jsonl").read_text().splitlines()]
+    assert [(r["episode_index"], r["num_steps"]) for r in records] == [(0, 1), (1, 1)]
+    for bad, message in [
+        ("no_such_module:make", "cannot import no_such_module"),
+        ("plugin_agent:nothing", "plugin_agent has no factory 'nothing'"),
+        ("nothing", "unknown agent 'nothing'"),
+    ]:
+        with pytest.raises(ValueError, match=message):
+            objectnav.main(["--agent", bad, "--dataset", small_dataset, "--episodes", "1"])
+
+
+def test_a_worker_that_segfaults_is_reported_with_its_episode_and_stack(
+    small_dataset: str, tmp_path: Path, plugin: str
+) -> None:
+    """A fatal signal in a worker (here a deliberate segfault in episode 1, the second of the
+    first worker's block) stops the evaluation with the episode it was running and its Python
+    stack; the records before it stay on disk for --resume."""
+    out = tmp_path / "crash"
+    args = ["--agent", plugin, "--agent-option", "crash_at=1", "--dataset", small_dataset]
+    args += ["--camera", "32x32", "--episodes", "4", "--jobs", "2", "--no-progress"]
+    with pytest.raises(RuntimeError) as caught:
+        objectnav.main([*args, "--out-dir", str(out)])
+    message = str(caught.value)
+    assert message.startswith(
+        "xgx eval: worker xgx-eval-0 died (exit code -11, SIGSEGV) in episode 1"
+    )
+    assert "its Python stack at the fault" in message and "in act" in message
+    assert message.endswith("the records before it are kept: --resume evaluates the rest")
+    records = [json.loads(r) for r in (out / "episodes.jsonl").read_text().splitlines()]
+    assert 0 in [r["episode_index"] for r in records] and 1 not in [
+        r["episode_index"] for r in records
+    ]
+
+
+def test_a_worker_death_names_its_signal_and_episode() -> None:
+    text = objectnav.worker_death("xgx-eval-1", -9, [4, 5, 6], {4}, "")
+    assert text == (
+        "xgx eval: worker xgx-eval-1 died (exit code -9, SIGKILL) in episode 5; "
+        "the records before it are kept: --resume evaluates the rest"
+    )
+    assert "(exit code 3) in episode 4;" in objectnav.worker_death("w", 3, [4], set(), "")

@@ -7,7 +7,8 @@ given as `--agent-option KEY=VALUE`, typed by the factory's annotations (a facto
 `**options` declares theirs with `xgx.utils.options.declares_options`): text is coerced by that
 type, an unknown key or a bad value is refused with what is allowed (`xgx.utils.options`). To
 add an agent, add one line to `AGENTS`: `"name": "module.path:factory"`; the module is imported
-only when that agent is used.
+only when that agent is used. An agent of your own needs no line: `--agent module.path:factory`
+imports it from wherever Python finds the module (the current directory, PYTHONPATH).
 """
 
 from __future__ import annotations
@@ -74,11 +75,24 @@ class ForwardAgent:
 
 
 def factory(name: str) -> Callable[..., Agent]:
-    """The factory registered as `name` (imports its module)."""
-    if name not in AGENTS:
-        raise ValueError(f"unknown agent {name!r}; registered: {sorted(AGENTS)}")
-    module, attr = AGENTS[name].split(":")
-    found: Callable[..., Agent] = getattr(importlib.import_module(module), attr)
+    """The factory registered as `name`, or named by `name` itself (`module.path:factory`);
+    imports its module. ValueError (one line) for an unknown name or what cannot be imported."""
+    spec = AGENTS.get(name)
+    if spec is None:
+        if ":" not in name:
+            raise ValueError(
+                f"unknown agent {name!r}; registered: {sorted(AGENTS)} "
+                "(or your own as module.path:factory)"
+            )
+        spec = name
+    module_name, attr = spec.split(":", 1)
+    try:
+        module = importlib.import_module(module_name)
+    except ImportError as exc:
+        raise ValueError(f"agent {name!r}: cannot import {module_name} ({exc})") from exc
+    found: Callable[..., Agent] | None = getattr(module, attr, None)
+    if not callable(found):
+        raise ValueError(f"agent {name!r}: {module_name} has no factory {attr!r}")
     return found
 
 

@@ -25,12 +25,15 @@ per-episode records equal `--jobs 1`'s, and a `--resume`d run's equal an uninter
 from __future__ import annotations
 
 import contextlib
+import faulthandler
 import inspect
 import json
 import multiprocessing as mp
 import os
 import queue
+import signal
 import sys
+import tempfile
 import time
 import traceback
 from collections.abc import Callable, Iterator
@@ -77,7 +80,7 @@ class EvalConfig:
     """Evaluate an agent on ObjectNav; writes episodes.jsonl and summary.json."""
 
     agent: str = "shortest_path"
-    """registered agent name (xgx.agents.registry.AGENTS)"""
+    """registered agent name (xgx.agents.registry.AGENTS), or module.path:factory for your own"""
     agent_option: list[str] = field(default_factory=list)
     """agent factory options as KEY=VALUE, typed by the factory (xgx.utils.options)"""
     split: str = "val"
@@ -263,7 +266,8 @@ def main(argv: list[str]) -> int:
     n = len(env.episodes) if cfg.episodes is None else min(cfg.episodes, len(env.episodes))
     stamp = time.strftime("%Y%m%d-%H%M%S")
     split = cfg.split if cfg.dataset is None else Path(cfg.dataset).name.split(".")[0]
-    out_dir = Path(cfg.out_dir or f"runs/eval/{cfg.agent}__{split}__{cfg.seed}__{stamp}")
+    agent_name = cfg.agent.replace(":", ".")  # a module.path:factory agent's folder name
+    out_dir = Path(cfg.out_dir or f"runs/eval/{agent_name}__{split}__{cfg.seed}__{stamp}")
     with RunDir.open(out_dir, cfg.resume, cfg.overwrite) as run:
         try:
             summary = evaluate_into(run, cfg, argv, env, agent, options, dataset_path, n)
@@ -450,20 +454,46 @@ def _worker(
     indices: list[int],
     results: Any,
     parent_pid: int,
+    fault_path: str,
 ) -> None:
     """A `--jobs` worker: evaluate `indices` in order, putting ('record', record) on `results`
-    for each, then ('done', None); ('error', text) if anything fails."""
+    for each, then ('done', None); ('error', text) if anything fails. A fatal signal (a
+    segfault in native code) writes the Python stack of every thread to `fault_path`
+    (`faulthandler`), which the parent reports."""
     child_init(parent_pid)
     index = None
-    try:
-        env, agent = make_env_and_agent(cfg, options, dataset_path)
-        for index in indices:
-            results.put(("record", run_episode(env, agent, index, cfg.trace, cfg.mcap)))
-        env.close()
-        results.put(("done", None))
-    except BaseException as exc:  # reported to the parent, which stops the others
-        where = "building the env and agent" if index is None else f"episode {index}"
-        results.put(("error", f"{where}: {exc!r}\n{traceback.format_exc()}"))
+    with open(fault_path, "w") as fault:
+        faulthandler.enable(fault, all_threads=True)
+        try:
+            env, agent = make_env_and_agent(cfg, options, dataset_path)
+            for index in indices:
+                results.put(("record", run_episode(env, agent, index, cfg.trace, cfg.mcap)))
+            env.close()
+            results.put(("done", None))
+        except BaseException as exc:  # reported to the parent, which stops the others
+            where = "building the env and agent" if index is None else f"episode {index}"
+            results.put(("error", f"{where}: {exc!r}\n{traceback.format_exc()}"))
+        finally:
+            faulthandler.disable()
+
+
+def worker_death(name: str, exitcode: int, block: list[int], done: set[int], fault: str) -> str:
+    """The message for a worker that died: its exit code (the signal's name for a negative
+    one), the episode it was running (the first of its `block` without a record in `done`), the
+    Python stack `faulthandler` wrote at the fault (`fault`, the file's text), and that the
+    records so far are kept for `--resume`."""
+    how = f"exit code {exitcode}"
+    if exitcode < 0:
+        with contextlib.suppress(ValueError):
+            how += f", {signal.Signals(-exitcode).name}"
+    running = next((i for i in block if i not in done), None)
+    where = "" if running is None else f" in episode {running}"
+    stack = fault.strip()
+    stack = f"; its Python stack at the fault:\n{stack}\n" if stack else "; "
+    return (
+        f"xgx eval: worker {name} died ({how}){where}{stack}"
+        "the records before it are kept: --resume evaluates the rest"
+    )
 
 
 def evaluate_in_workers(
@@ -481,15 +511,21 @@ def evaluate_in_workers(
     returns or raises."""
     ctx = mp.get_context("spawn")
     results = ctx.Queue()
+    faults = tempfile.TemporaryDirectory(prefix="xgx-eval-faults-")
+    worker_blocks = blocks(indices, cfg.jobs)
+    fault_paths = [
+        os.path.join(faults.name, f"xgx-eval-{k}.txt") for k in range(len(worker_blocks))
+    ]
     workers = [
         ctx.Process(
             target=_worker,
-            args=(cfg, options, dataset_path, block, results, os.getpid()),
+            args=(cfg, options, dataset_path, block, results, os.getpid(), fault_paths[k]),
             name=f"xgx-eval-{k}",
             daemon=True,
         )
-        for k, block in enumerate(blocks(indices, cfg.jobs))
+        for k, block in enumerate(worker_blocks)
     ]
+    done: set[int] = set()
     try:
         # one rasteriser thread and one torch thread per worker: the cores are the workers'
         with _environ(LP_NUM_THREADS="1", OMP_NUM_THREADS="1"):
@@ -502,13 +538,18 @@ def evaluate_in_workers(
             try:
                 kind, payload = results.get(timeout=0.5)
             except queue.Empty:
-                dead = [w for w in workers if w.exitcode not in (None, 0)]
+                dead = [k for k, w in enumerate(workers) if w.exitcode not in (None, 0)]
                 if dead:
+                    k = dead[0]
+                    fault = Path(fault_paths[k]).read_text(errors="replace")
+                    code = workers[k].exitcode
+                    assert code is not None
                     raise RuntimeError(
-                        f"xgx eval: worker {dead[0].name} died (exit code {dead[0].exitcode})"
+                        worker_death(workers[k].name, code, worker_blocks[k], done, fault)
                     ) from None
                 continue
             if kind == "record":
+                done.add(int(payload["episode_index"]))
                 on_episode(payload)
             elif kind == "done":
                 finished += 1
@@ -521,6 +562,7 @@ def evaluate_in_workers(
         for w in workers:
             w.join(timeout=10)
         results.close()
+        faults.cleanup()
 
 
 def print_summary(cfg: EvalConfig, summary: dict[str, Any]) -> None:
