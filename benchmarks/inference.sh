@@ -11,6 +11,9 @@
 #   benchmarks/inference.sh chosen [val|test]  # the chosen hand-over distance ($CHOSEN) and the
 #                                          # preset's, for (c) seeds 0 and 1, the RL start and
 #                                          # frontier; on val also the learned segmenter (~30 min)
+#   benchmarks/inference.sh spl [val|test] # the extra, shaped-reward run ((c) seed 0 paid its
+#                                          # episodes' SPL, stop_owner.sh scale
+#                                          # xgx_exploit_behaviour_splreward_s0) at both distances
 #   benchmarks/inference.sh check          # the shipped agent's default (its recorded distance)
 #                                          # on 40 val episodes (~20 s)
 #   benchmarks/inference.sh report         # table.json, table.md
@@ -24,6 +27,7 @@ VAL=data/objectnav/val_g6_100x4.json.gz  # the 400 val episodes of every ObjectN
 TEST=data/objectnav/test_g6_100x4.json.gz  # 400 test-split episodes: the final table only
 SHIPPED=results/objectnav/xgx_cpu.pt  # (c) seed 0's export
 SEED1=results/objectnav/stop_owner/scale/xgx_exploit_behaviour_s1/latest.pt
+SPLRUN=results/objectnav/stop_owner/scale/xgx_exploit_behaviour_splreward_s0/latest.pt
 IL=results/objectnav/stop_owner/il_explorer.pt  # the RL start (converted below, as Table 2 runs it)
 SEG=results/objectnav/segmenter_rednet_lite_128.pt
 PRESET=5.0  # the frontier hand-over preset's distance (goal range, m), which the RL runs trained
@@ -80,6 +84,13 @@ chosen() {  # split: each agent at the preset's distance and at the chosen one
   fi
 }
 
+spl() {  # split: the shaped-reward run (a labelled extra row) at the preset's distance and the
+  # chosen one, paired with (c) seed 0 and frontier in the report
+  # -> $OUT/{val,test}_spl_s0{,_delta7}{.json,_episodes.jsonl.gz}
+  policy "$1" spl_s0 "$SPLRUN" handover=frontier delta_m="$PRESET"
+  policy "$1" spl_s0_delta7 "$SPLRUN" handover=frontier delta_m="$CHOSEN"
+}
+
 check() {  # the shipped agent with no hand-over option (its recorded distance) on 40 val
   # episodes, to compare with val_s0_delta7 (report: default_check)
   # -> $OUT/val_default_check{.json,_episodes.jsonl.gz}
@@ -90,6 +101,7 @@ case "${1:-}" in
   choices) choices ;;
   check) check ;;
   chosen) chosen "${2:-val}" ;;
+  spl) spl "${2:-val}" ;;
   report) .venv/bin/python benchmarks/inference_report.py "$OUT" ;;  # -> $OUT/table.json, $OUT/table.md
-  *) sed -n 2,16p "$0"; exit 2 ;;
+  *) sed -n 2,19p "$0"; exit 2 ;;
 esac

@@ -42,6 +42,9 @@ ROWS = {
     "frontier_delta7": "frontier, hand-over at 7 m",
     "seg_s0": "(c) seed 0 with the learned segmenter at its recorded operating point",
     "seg_s0_delta7": "the same, hand-over at 7 m",
+    "spl_s0": "extra, a shaped reward: (c) seed 0's recipe paid its episodes' SPL instead of "
+    "success (--reward spl), hand-over at 5 m",
+    "spl_s0_delta7": "the same, hand-over at 7 m",
 }
 PAIRS = {
     **{f"{name}_minus_s0": ("s0", name) for name in ROWS if name.startswith("s0_")},
@@ -53,6 +56,10 @@ PAIRS = {
     "s0_delta7_minus_il_start_delta7": ("il_start_delta7", "s0_delta7"),
     "s0_delta7_minus_frontier": ("frontier", "s0_delta7"),
     "s0_delta7_minus_frontier_delta7": ("frontier_delta7", "s0_delta7"),
+    "spl_s0_minus_s0": ("s0", "spl_s0"),
+    "spl_s0_delta7_minus_s0_delta7": ("s0_delta7", "spl_s0_delta7"),
+    "spl_s0_delta7_minus_frontier_delta7": ("frontier_delta7", "spl_s0_delta7"),
+    "spl_s0_minus_frontier": ("frontier", "spl_s0"),
 }
 """b - a over the same episodes of one split: NAME: (a, b)"""
 SPLITS = ("val", "test")
@@ -95,11 +102,11 @@ def spl_ratios(rows: dict[str, dict[str, Any]]) -> dict[str, dict[str, float]]:
     than 5 and 7 m have no `same_distance`."""
     out = {}
     for name, r in rows.items():
-        if not name.startswith(("s0", "s1")):
+        if not name.startswith(("s0", "s1", "spl_s0")):
             continue
         if name.endswith("_delta7"):
             same = "frontier_delta7"
-        elif name in ("s0", "s1"):
+        elif name in ("s0", "s1", "spl_s0"):
             same = "frontier"
         else:
             same = ""

@@ -53,6 +53,7 @@ SCALE = [
     "xgx_explorer_executed_s0",
     "ppo_explorer_s0",
     "ppo_explorer_s1",
+    "xgx_exploit_behaviour_splreward_s0",  # an extra row: the shaped SPL reward (--reward spl)
 ]
 TABLE2 = [  # (row, label, [(seed, eval name, scaled run)])
     ("a", "(a) IL -> RL with PPO (explorer STOP, no exploit module)",
@@ -65,6 +66,8 @@ TABLE2 = [  # (row, label, [(seed, eval name, scaled run)])
       (1, "scale_xgx_exploit_behaviour_s1", "xgx_exploit_behaviour_s1")]),
     ("c'", "(c') XGX as the paper has it (explorer STOP, executed ratio)",
      [(0, "scale_xgx_explorer_executed_s0", "xgx_explorer_executed_s0")]),
+    ("c spl", "extra, a shaped reward: (c) paid its episodes' SPL instead of success",
+     [(0, "scale_xgx_exploit_behaviour_splreward_s0", "xgx_exploit_behaviour_splreward_s0")]),
 ]  # fmt: skip
 TABLE2_REFS = [  # (eval name, label): the start and the baseline, on both splits
     ("il_explorer_as_exploit_handover_frontier", "the RL start (IL, converted, frontier's hand-over)"),
@@ -195,13 +198,18 @@ def table2(out: Path, rules: str = "range") -> tuple[list[str], dict, list[str]]
         if c_test and b_test:
             checks.append(f"(c) seed {seed} above (b) seed {seed} in test success, intervals apart: "
                           f"{above(c_test, b_test, 'success')}")  # fmt: skip
-        for ref in ("frontier", "frontier_handover_xgx"):
-            f_test = evals["test"][ref]
-            if c_test and f_test:
-                ok = c_test["success"] >= f_test["success"] and c_test["spl"] >= 1.1 * f_test["spl"]
-                checks.append(f"(c) seed {seed} on test: success >= {ref}'s and SPL >= 1.1x: {ok} "
-                              f"({c_test['success']:.3f}/{c_test['spl']:.3f} vs "
-                              f"{f_test['success']:.3f}/{1.1 * f_test['spl']:.3f})")  # fmt: skip
+        for row in ("c", "c spl"):
+            r_test = evals["test"].get((row, seed))
+            for ref in ("frontier", "frontier_handover_xgx"):
+                f_test = evals["test"][ref]
+                if r_test and f_test:
+                    ok = (
+                        r_test["success"] >= f_test["success"]
+                        and r_test["spl"] >= 1.1 * f_test["spl"]
+                    )
+                    checks.append(f"({row}) seed {seed} on test: success >= {ref}'s and SPL >= 1.1x: {ok} "
+                                  f"({r_test['success']:.3f}/{r_test['spl']:.3f} vs "
+                                  f"{f_test['success']:.3f}/{1.1 * f_test['spl']:.3f})")  # fmt: skip
     lines += ["", *(f"- {c}" for c in checks)] if checks else []
     return lines, data, checks
 
