@@ -14,6 +14,8 @@
 #   benchmarks/inference.sh spl [val|test] # the extra, shaped-reward run ((c) seed 0 paid its
 #                                          # episodes' SPL, stop_owner.sh scale
 #                                          # xgx_exploit_behaviour_splreward_s0) at both distances
+#   benchmarks/inference.sh spl-analysis   # where its SPL goes on val against (c) seed 0 and
+#                                          # frontier, at 7 m (benchmarks/explorer_analysis.py)
 #   benchmarks/inference.sh check          # the shipped agent's default (its recorded distance)
 #                                          # on 40 val episodes (~20 s)
 #   benchmarks/inference.sh report         # table.json, table.md
@@ -91,6 +93,14 @@ spl() {  # split: the shaped-reward run (a labelled extra row) at the preset's d
   policy "$1" spl_s0_delta7 "$SPLRUN" handover=frontier delta_m="$CHOSEN"
 }
 
+spl_analysis() {  # the val evaluations at 7 m of frontier, (c) seed 0 and the shaped-reward run
+  # (after `chosen val` and `spl val`), by benchmarks/explorer_analysis.py
+  # -> $OUT/spl_analysis/analysis.json, $OUT/spl_analysis/analysis.md, $OUT/spl_analysis/analysis.png
+  .venv/bin/python benchmarks/explorer_analysis.py runs/eval/inference_val_frontier_delta7 \
+    runs/eval/inference_val_s0_delta7 runs/eval/inference_val_spl_s0_delta7 \
+    --names frontier s0 spl_s0 --out "$OUT/spl_analysis" >/dev/null
+}
+
 check() {  # the shipped agent with no hand-over option (its recorded distance) on 40 val
   # episodes, to compare with val_s0_delta7 (report: default_check)
   # -> $OUT/val_default_check{.json,_episodes.jsonl.gz}
@@ -102,6 +112,7 @@ case "${1:-}" in
   check) check ;;
   chosen) chosen "${2:-val}" ;;
   spl) spl "${2:-val}" ;;
+  spl-analysis) spl_analysis ;;
   report) .venv/bin/python benchmarks/inference_report.py "$OUT" ;;  # -> $OUT/table.json, $OUT/table.md
-  *) sed -n 2,19p "$0"; exit 2 ;;
+  *) sed -n 2,21p "$0"; exit 2 ;;
 esac

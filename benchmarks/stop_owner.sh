@@ -216,6 +216,11 @@ declare -A SCALE=(
   # a shaped reward, xgx.envs.objectnav.reward); not in the queue
   [xgx_exploit_behaviour_splreward_s0]="xgx exploit behaviour 0 spl"
 )
+# the extra run's pieces (`scale xgx_exploit_behaviour_splreward_s0 MINUTES`):
+# -> $OUT/scale/xgx_exploit_behaviour_splreward_s0/{train.json,latest.pt,curve.csv,sessions.jsonl}
+# and its evaluations (`eval-scale xgx_exploit_behaviour_splreward_s0 val|test clear_line`):
+# -> $OUT/eval_scale_xgx_exploit_behaviour_splreward_s0_clear_line.json
+# -> $OUT/test/eval_scale_xgx_exploit_behaviour_splreward_s0_clear_line.json
 
 scale() {  # name minutes: one piece of at most `minutes`; the committed checkpoint is replaced
   if finished "$1"; then echo "scale $1: finished" >&2; return 0; fi

@@ -282,7 +282,8 @@ def main(folder: str) -> None:
                 if col not in data[0]:
                     continue
                 ys = running_mean([float(r[col]) for r in data], WINDOW)
-                ax.plot(xs, ys, label=name, color=f"C{i}")  # one colour per run in every panel
+                colour = plt.cm.tab20(i % 20)  # one colour per run in every panel
+                ax.plot(xs, ys, label=name, color=colour)
                 ax.set_title(title)
                 ax.set_xlabel("frames")
         axes.flat[0].legend(fontsize=7)
