@@ -16,6 +16,11 @@
 #                                          # xgx_exploit_behaviour_splreward_s0) at both distances
 #   benchmarks/inference.sh spl-analysis   # where its SPL goes on val against (c) seed 0 and
 #                                          # frontier, at 7 m (benchmarks/explorer_analysis.py)
+#   benchmarks/inference.sh room-prior     # a bound on what room priors could add: frontier
+#                                          # choosing its frontier by P(goal category | room
+#                                          # kind), knowing every room's kind (oracle) or only
+#                                          # those it has seen (seen), and the same code with no
+#                                          # prior (nearest); on val (~25 min)
 #   benchmarks/inference.sh check          # the shipped agent's default (its recorded distance)
 #                                          # on 40 val episodes (~20 s)
 #   benchmarks/inference.sh report         # table.json, table.md
@@ -101,6 +106,16 @@ spl_analysis() {  # the val evaluations at 7 m of frontier, (c) seed 0 and the s
     --names frontier s0 spl_s0 --out "$OUT/spl_analysis" >/dev/null
 }
 
+room_prior() {  # the privileged room-prior frontier (xgx.agents.room_prior) on val
+  # -> $OUT/val_frontier_prior_{oracle,seen,nearest,oracle_delta7}{.json,_episodes.jsonl.gz}
+  local at=(handover=frontier delta_m="$PRESET")
+  ev val frontier_prior_oracle --agent frontier_room_prior --agent-option "${at[@]}" rooms=oracle
+  ev val frontier_prior_seen --agent frontier_room_prior --agent-option "${at[@]}" rooms=seen
+  ev val frontier_prior_nearest --agent frontier_room_prior --agent-option "${at[@]}" weight_m=0
+  ev val frontier_prior_oracle_delta7 --agent frontier_room_prior \
+    --agent-option handover=frontier delta_m="$CHOSEN" rooms=oracle
+}
+
 check() {  # the shipped agent with no hand-over option (its recorded distance) on 40 val
   # episodes, to compare with val_s0_delta7 (report: default_check)
   # -> $OUT/val_default_check{.json,_episodes.jsonl.gz}
@@ -113,6 +128,7 @@ case "${1:-}" in
   chosen) chosen "${2:-val}" ;;
   spl) spl "${2:-val}" ;;
   spl-analysis) spl_analysis ;;
+  room-prior) room_prior ;;
   report) .venv/bin/python benchmarks/inference_report.py "$OUT" ;;  # -> $OUT/table.json, $OUT/table.md
-  *) sed -n 2,21p "$0"; exit 2 ;;
+  *) sed -n 2,26p "$0"; exit 2 ;;
 esac

@@ -45,6 +45,11 @@ ROWS = {
     "spl_s0": "extra, a shaped reward: (c) seed 0's recipe paid its episodes' SPL instead of "
     "success (--reward spl), hand-over at 5 m",
     "spl_s0_delta7": "the same, hand-over at 7 m",
+    "frontier_prior_oracle": "bound: frontier choosing frontiers by P(goal | room kind), "
+    "every room's kind known (privileged, xgx.agents.room_prior), hand-over at 5 m",
+    "frontier_prior_seen": "bound: the same, a room's kind known once >= 2 m^2 of it is seen",
+    "frontier_prior_nearest": "check: the same code with no prior (weight 0: nearest frontier)",
+    "frontier_prior_oracle_delta7": "bound: the oracle room prior, hand-over at 7 m",
 }
 PAIRS = {
     **{f"{name}_minus_s0": ("s0", name) for name in ROWS if name.startswith("s0_")},
@@ -60,6 +65,14 @@ PAIRS = {
     "spl_s0_delta7_minus_s0_delta7": ("s0_delta7", "spl_s0_delta7"),
     "spl_s0_delta7_minus_frontier_delta7": ("frontier_delta7", "spl_s0_delta7"),
     "spl_s0_minus_frontier": ("frontier", "spl_s0"),
+    **{
+        f"{name}_minus_frontier": ("frontier", name)
+        for name in ("frontier_prior_oracle", "frontier_prior_seen", "frontier_prior_nearest")
+    },
+    "frontier_prior_oracle_delta7_minus_frontier_delta7": (
+        "frontier_delta7",
+        "frontier_prior_oracle_delta7",
+    ),
 }
 """b - a over the same episodes of one split: NAME: (a, b)"""
 SPLITS = ("val", "test")
@@ -102,11 +115,11 @@ def spl_ratios(rows: dict[str, dict[str, Any]]) -> dict[str, dict[str, float]]:
     than 5 and 7 m have no `same_distance`."""
     out = {}
     for name, r in rows.items():
-        if not name.startswith(("s0", "s1", "spl_s0")):
+        if not name.startswith(("s0", "s1", "spl_s0", "frontier_prior")):
             continue
         if name.endswith("_delta7"):
             same = "frontier_delta7"
-        elif name in ("s0", "s1", "spl_s0"):
+        elif name in ("s0", "s1", "spl_s0") or name.startswith("frontier_prior"):
             same = "frontier"
         else:
             same = ""
@@ -116,6 +129,29 @@ def spl_ratios(rows: dict[str, dict[str, Any]]) -> dict[str, dict[str, float]]:
         if same in rows:
             ratios["same_distance"] = r["spl"] / rows[same]["spl"]
         out[name] = ratios
+    return out
+
+
+CATEGORY_ROWS = ("frontier", "frontier_prior_oracle", "frontier_prior_seen", "s0")
+"""rows whose success and SPL the report gives per goal category"""
+
+
+def by_category(records: dict[str, dict[str, dict[str, Any]]]) -> dict[str, dict[str, Any]]:
+    """Per goal category: episodes, and success and SPL of each `CATEGORY_ROWS` row present."""
+    present = [n for n in CATEGORY_ROWS if n in records]
+    if len(present) < 2:
+        return {}
+    ref = records[present[0]]
+    out: dict[str, dict[str, Any]] = {}
+    for cat in sorted({r["object_category"] for r in ref.values()}):
+        ids = [k for k, r in ref.items() if r["object_category"] == cat]
+        out[cat] = {"episodes": len(ids)}
+        for n in present:
+            rs = [records[n][k] for k in ids if k in records[n]]
+            out[cat][n] = {
+                "success": sum(r["success"] for r in rs) / len(rs),
+                "spl": sum(r["spl"] for r in rs) / len(rs),
+            }
     return out
 
 
@@ -180,6 +216,19 @@ def markdown(table: dict[str, Any]) -> str:
                     f"{r[k]:.3f}" if k in r else "-" for k in ("own_handover", "same_distance")
                 ]
                 lines.append(f"| `{name}` | {cells[0]} | {cells[1]} |")
+        cats = table[split].get("by_category") or {}
+        if cats:
+            names = [n for n in CATEGORY_ROWS if n in next(iter(cats.values()))]
+            lines += [
+                "",
+                "| goal category | episodes | "
+                + " | ".join(f"`{n}` success / SPL" for n in names)
+                + " |",
+                "|---|---|" + "---|" * len(names),
+            ]
+            for cat, c in cats.items():
+                cells = [f"{c[n]['success']:.3f} / {c[n]['spl']:.3f}" for n in names]
+                lines.append(f"| {cat} | {c['episodes']} | " + " | ".join(cells) + " |")
         lines.append("")
     check = table.get("default_check")
     if check:
@@ -206,7 +255,12 @@ def main(out: Path) -> dict[str, Any]:
             for name, (a, b) in PAIRS.items()
             if a in records and b in records
         }
-        table[split] = {"rows": rows, "pairs": pairs, "spl_over_frontier": spl_ratios(rows)}
+        table[split] = {
+            "rows": rows,
+            "pairs": pairs,
+            "spl_over_frontier": spl_ratios(rows),
+            "by_category": by_category(records),
+        }
     check = out / "val_default_check"
     if Path(f"{check}.json").exists() and "s0_delta7" in table["val"]["rows"]:
         table["default_check"] = default_check(check, out / "val_s0_delta7")

@@ -1,6 +1,7 @@
 """benchmarks/inference_report.py on hand-made `xgx eval` outputs: the paired differences over
 the same episodes (hand-computed), gained and lost episodes, the SPL ratios to frontier under its
-own hand-over and at the row's distance, and rows not run left out."""
+own hand-over and at the row's distance, success and SPL per goal category, and rows not run
+left out."""
 
 from __future__ import annotations
 
@@ -31,6 +32,7 @@ def write_row(out: Path, stem: str, successes: list[int], spls: list[float]) -> 
     records = [
         {
             "episode_id": str(i),
+            "object_category": ("toilet", "bed")[i % 2],
             "success": float(s),
             "spl": spl,
             "num_steps": 50 if s else 500,
@@ -66,6 +68,12 @@ def test_pairs_and_ratios(tmp_path: Path) -> None:
     }
     assert ratios["s0_delta7"]["own_handover"] == pytest.approx(0.35 / 0.375)
     assert ratios["s0_delta7"]["same_distance"] == pytest.approx(0.35 / 0.5)
+    # per goal category (episodes 0, 2 are toilets, 1, 3 beds), for the rows it lists
+    cats = val["by_category"]
+    assert set(cats) == {"bed", "toilet"} and set(cats["bed"]) == {"episodes", "frontier", "s0"}
+    assert cats["toilet"]["s0"] == {"success": 0.5, "spl": pytest.approx(0.2)}
+    assert cats["bed"]["frontier"] == {"success": 0.5, "spl": pytest.approx(0.25)}
+    assert cats["bed"]["episodes"] == 2
     assert "default_check" not in table  # not run
     write_row(tmp_path, "val_default_check", [1, 1], [0.5, 0.5])  # s0_delta7's first two
     assert report.main(tmp_path)["default_check"]["identical_to_s0_delta7"] is True

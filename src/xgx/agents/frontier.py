@@ -189,9 +189,14 @@ class FrontierExplorer:
         out[x0:x1, y0:y1] = f
         return out
 
+    def goal_cells(self, pose: tuple[float, float, float]) -> np.ndarray:
+        """(n, n) bool: the cells to plan to this step, all frontier cells (the planner goes to
+        the nearest); a subclass may choose among them (`xgx.agents.room_prior`)."""
+        return self.frontier()
+
     def act(self, obs: dict[str, Any]) -> int:
         pose = self.update_map(obs)
-        self.map.goal = self.frontier()
+        self.map.goal = self.goal_cells(pose)
         result = plan(self.map, pose[:2], pose[2], self.planner)
         if result.action in (None, STOP) or self._spin >= self.cfg.max_spin_steps:
             if self._spin >= self.cfg.max_spin_steps:

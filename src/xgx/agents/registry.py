@@ -36,6 +36,7 @@ AGENTS: dict[str, str] = {
     "exploit_lastmile_learned": "xgx.agents.composite:exploit_lastmile_learned",
     "exploit_lastmile": "xgx.agents.composite:exploit_lastmile",
     "frontier": "xgx.agents.frontier:frontier_expert",
+    "frontier_room_prior": "xgx.agents.room_prior:frontier_room_prior",
     "policy": "xgx.agents.policy_agent:policy_agent",
 }
 
