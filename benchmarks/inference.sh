@@ -21,6 +21,9 @@
 #                                          # kind), knowing every room's kind (oracle) or only
 #                                          # those it has seen (seen), and the same code with no
 #                                          # prior (nearest); on val (~25 min)
+#   benchmarks/inference.sh object-prior   # frontier steered by the goal categories it has
+#                                          # seen (xgx.agents.object_prior, not privileged); on
+#                                          # val at 5 and 7 m (~12 min)
 #   benchmarks/inference.sh check          # the shipped agent's default (its recorded distance)
 #                                          # on 40 val episodes (~20 s)
 #   benchmarks/inference.sh report         # table.json, table.md
@@ -116,6 +119,14 @@ room_prior() {  # the privileged room-prior frontier (xgx.agents.room_prior) on 
     --agent-option handover=frontier delta_m="$CHOSEN" rooms=oracle
 }
 
+object_prior() {  # the object-prior frontier (xgx.agents.object_prior) on val
+  # -> $OUT/val_frontier_object_prior{,_delta7}{.json,_episodes.jsonl.gz}
+  ev val frontier_object_prior --agent frontier_object_prior \
+    --agent-option handover=frontier delta_m="$PRESET"
+  ev val frontier_object_prior_delta7 --agent frontier_object_prior \
+    --agent-option handover=frontier delta_m="$CHOSEN"
+}
+
 check() {  # the shipped agent with no hand-over option (its recorded distance) on 40 val
   # episodes, to compare with val_s0_delta7 (report: default_check)
   # -> $OUT/val_default_check{.json,_episodes.jsonl.gz}
@@ -129,6 +140,7 @@ case "${1:-}" in
   spl) spl "${2:-val}" ;;
   spl-analysis) spl_analysis ;;
   room-prior) room_prior ;;
+  object-prior) object_prior ;;
   report) .venv/bin/python benchmarks/inference_report.py "$OUT" ;;  # -> $OUT/table.json, $OUT/table.md
-  *) sed -n 2,26p "$0"; exit 2 ;;
+  *) sed -n 2,29p "$0"; exit 2 ;;
 esac

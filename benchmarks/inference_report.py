@@ -50,6 +50,9 @@ ROWS = {
     "frontier_prior_seen": "bound: the same, a room's kind known once >= 2 m^2 of it is seen",
     "frontier_prior_nearest": "check: the same code with no prior (weight 0: nearest frontier)",
     "frontier_prior_oracle_delta7": "bound: the oracle room prior, hand-over at 7 m",
+    "frontier_object_prior": "frontier choosing frontiers by the goal categories seen near them "
+    "(xgx.agents.object_prior, not privileged), hand-over at 5 m",
+    "frontier_object_prior_delta7": "the same, hand-over at 7 m",
 }
 PAIRS = {
     **{f"{name}_minus_s0": ("s0", name) for name in ROWS if name.startswith("s0_")},
@@ -67,8 +70,17 @@ PAIRS = {
     "spl_s0_minus_frontier": ("frontier", "spl_s0"),
     **{
         f"{name}_minus_frontier": ("frontier", name)
-        for name in ("frontier_prior_oracle", "frontier_prior_seen", "frontier_prior_nearest")
+        for name in (
+            "frontier_prior_oracle",
+            "frontier_prior_seen",
+            "frontier_prior_nearest",
+            "frontier_object_prior",
+        )
     },
+    "frontier_object_prior_delta7_minus_frontier_delta7": (
+        "frontier_delta7",
+        "frontier_object_prior_delta7",
+    ),
     "frontier_prior_oracle_delta7_minus_frontier_delta7": (
         "frontier_delta7",
         "frontier_prior_oracle_delta7",
@@ -115,11 +127,13 @@ def spl_ratios(rows: dict[str, dict[str, Any]]) -> dict[str, dict[str, float]]:
     than 5 and 7 m have no `same_distance`."""
     out = {}
     for name, r in rows.items():
-        if not name.startswith(("s0", "s1", "spl_s0", "frontier_prior")):
+        if not name.startswith(("s0", "s1", "spl_s0", "frontier_prior", "frontier_object_prior")):
             continue
         if name.endswith("_delta7"):
             same = "frontier_delta7"
-        elif name in ("s0", "s1", "spl_s0") or name.startswith("frontier_prior"):
+        elif name in ("s0", "s1", "spl_s0") or name.startswith(
+            ("frontier_prior", "frontier_object_prior")
+        ):
             same = "frontier"
         else:
             same = ""
@@ -132,7 +146,13 @@ def spl_ratios(rows: dict[str, dict[str, Any]]) -> dict[str, dict[str, float]]:
     return out
 
 
-CATEGORY_ROWS = ("frontier", "frontier_prior_oracle", "frontier_prior_seen", "s0")
+CATEGORY_ROWS = (
+    "frontier",
+    "frontier_prior_oracle",
+    "frontier_prior_seen",
+    "frontier_object_prior",
+    "s0",
+)
 """rows whose success and SPL the report gives per goal category"""
 
 

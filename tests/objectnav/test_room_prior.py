@@ -9,12 +9,8 @@ import math
 import numpy as np
 import pytest
 
-from xgx.agents.room_prior import (
-    choose_frontier,
-    count_prior,
-    room_of_cells,
-    room_prior_table,
-)
+from xgx.agents.frontier import choose_frontier
+from xgx.agents.room_prior import count_prior, room_of_cells, room_prior_table
 from xgx.envs.objectnav.house import House, HouseObject, Rect, Room
 from xgx.exploit.local_map import CellGrid
 from xgx.task.spec import CATEGORIES

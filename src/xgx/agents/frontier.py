@@ -29,7 +29,7 @@ from xgx.exploit.handover import HandoverPreset, module_fields
 from xgx.exploit.handover import handover as handover_configs
 from xgx.exploit.local_map import LocalMap
 from xgx.exploit.module import ExploitRules
-from xgx.exploit.planner import PlannerConfig, plan
+from xgx.exploit.planner import PlannerConfig, geodesic_field, plan, traversable_window
 from xgx.task.spec import MOVE_FORWARD, STOP, TURN_LEFT, TaskSpec
 
 
@@ -237,3 +237,69 @@ def frontier_expert(
         "from": "preset" if delta_m is None else "option",
     }
     return agent
+
+
+class WeightedFrontierExplorer(FrontierExplorer):
+    """`FrontierExplorer` going to the frontier cell of least geodesic distance +
+    `weight_m * (1 - weight)` (`choose_frontier`), re-chosen at every step; a subclass gives
+    the weights in [0, 1] (`frontier_weights`: `xgx.agents.room_prior`, `.object_prior`).
+    Built from an explorer (`frontier_expert`'s), whose camera, map settings and planner it
+    takes."""
+
+    def __init__(self, base: FrontierExplorer, weight_m: float) -> None:
+        super().__init__(base.camera, base.cfg, tilt_rad=base.tilt_rad)
+        self.planner = base.planner
+        self.weight_m = weight_m
+
+    def frontier_weights(self, frontier: np.ndarray) -> np.ndarray:
+        """(n, n) the weight of each `frontier` cell (other cells are not read)."""
+        raise NotImplementedError
+
+    def goal_cells(self, pose: tuple[float, float, float]) -> np.ndarray:
+        frontier = self.frontier()
+        if not frontier.any():
+            return frontier
+        distance = frontier_distances(self, frontier, pose)
+        return choose_frontier(frontier, distance, self.frontier_weights(frontier), self.weight_m)
+
+
+def choose_frontier(
+    frontier: np.ndarray, distance_m: np.ndarray, weight: np.ndarray, weight_m: float
+) -> np.ndarray:
+    """The 8-connected cluster of `frontier` cells around the cell of least
+    `distance_m + weight_m * (1 - weight)` (arrays over the map; `distance_m` inf where
+    unreachable: if no cell is reachable, the cost uses the weight alone); empty in, empty out."""
+    fx, fy = np.nonzero(frontier)
+    if fx.size == 0:
+        return frontier.copy()
+    d = distance_m[fx, fy]
+    penalty = weight_m * (1.0 - weight[fx, fy])
+    cost = (d if np.isfinite(d).any() else 0.0) + penalty
+    best = int(np.argmin(cost))
+    labels, _ = ndimage.label(frontier, structure=np.ones((3, 3), bool))
+    return labels == labels[fx[best], fy[best]]
+
+
+def frontier_distances(
+    explorer: FrontierExplorer, frontier: np.ndarray, pose: tuple[float, float, float]
+) -> np.ndarray:
+    """(n, n) geodesic metres from the agent (at `pose`, episode frame) over `explorer`'s map
+    to each cell near a `frontier` cell (the least
+    over its 7x7 neighbourhood: frontier cells often lie within an obstacle's inflation),
+    over cells not within the agent radius of an obstacle; inf elsewhere."""
+    m, cell = explorer.map, explorer.map.cell_m
+    fx, fy = np.nonzero(frontier)
+    ax, ay = (int(v) for v in np.floor((np.asarray(pose[:2]) - [m.x0, m.y0]) / cell))
+    pad = 10
+    x0, x1 = max(min(fx.min(), ax) - pad, 0), min(max(fx.max(), ax) + pad + 1, m.n)
+    y0, y1 = max(min(fy.min(), ay) - pad, 0), min(max(fy.max(), ay) + pad + 1, m.n)
+    free = traversable_window(m, (x0, x1, y0, y1), explorer.planner.agent_radius_m)
+    r = int(math.ceil(explorer.planner.agent_radius_m / cell))
+    lx, ly = ax - x0, ay - y0
+    free[max(lx - r, 0) : lx + r + 1, max(ly - r, 0) : ly + r + 1] = True  # where it stands
+    agent = np.zeros_like(free)
+    agent[lx, ly] = True
+    field = np.ma.filled(geodesic_field(free, agent, cell), np.inf)
+    out = np.full(frontier.shape, np.inf)
+    out[x0:x1, y0:y1] = ndimage.grey_erosion(field, size=(7, 7))
+    return out

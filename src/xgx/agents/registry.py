@@ -37,6 +37,7 @@ AGENTS: dict[str, str] = {
     "exploit_lastmile": "xgx.agents.composite:exploit_lastmile",
     "frontier": "xgx.agents.frontier:frontier_expert",
     "frontier_room_prior": "xgx.agents.room_prior:frontier_room_prior",
+    "frontier_object_prior": "xgx.agents.object_prior:frontier_object_prior",
     "policy": "xgx.agents.policy_agent:policy_agent",
 }
 

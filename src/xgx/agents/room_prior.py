@@ -24,7 +24,6 @@ selection itself costs nothing). Distances in metres; map cells as in `xgx.agent
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from functools import lru_cache
 from typing import Any, Literal
@@ -33,12 +32,11 @@ import numpy as np
 from scipy import ndimage
 
 from xgx.agents.composite import CompositeAgent
-from xgx.agents.frontier import FrontierExplorer, frontier_expert
+from xgx.agents.frontier import FrontierExplorer, WeightedFrontierExplorer, frontier_expert
 from xgx.envs.objectnav.dataset import SPLIT_SEEDS
 from xgx.envs.objectnav.house import House, generate_house
 from xgx.exploit.handover import HandoverPreset
 from xgx.exploit.local_map import CellGrid
-from xgx.exploit.planner import geodesic_field, traversable_window
 from xgx.task.pose import episode_to_world
 from xgx.task.spec import CATEGORIES
 
@@ -94,23 +92,6 @@ def room_of_cells(grid: CellGrid, house: House, start: tuple[float, float, float
     return out
 
 
-def choose_frontier(
-    frontier: np.ndarray, distance_m: np.ndarray, weight: np.ndarray, weight_m: float
-) -> np.ndarray:
-    """The 8-connected cluster of `frontier` cells around the cell of least
-    `distance_m + weight_m * (1 - weight)` (arrays over the map; `distance_m` inf where
-    unreachable: if no cell is reachable, the cost uses the weight alone); empty in, empty out."""
-    fx, fy = np.nonzero(frontier)
-    if fx.size == 0:
-        return frontier.copy()
-    d = distance_m[fx, fy]
-    penalty = weight_m * (1.0 - weight[fx, fy])
-    cost = (d if np.isfinite(d).any() else 0.0) + penalty
-    best = int(np.argmin(cost))
-    labels, _ = ndimage.label(frontier, structure=np.ones((3, 3), bool))
-    return labels == labels[fx[best], fy[best]]
-
-
 @dataclass
 class RoomPriorConfig:
     rooms: RoomSource = "oracle"
@@ -121,12 +102,11 @@ class RoomPriorConfig:
     """`rooms="seen"`: free floor of a room in the map before its kind counts as known"""
 
 
-class RoomPriorExplorer(FrontierExplorer):
-    """`FrontierExplorer` choosing its frontier by a room prior; see the module docstring."""
+class RoomPriorExplorer(WeightedFrontierExplorer):
+    """A frontier explorer choosing its frontier by a room prior; see the module docstring."""
 
     def __init__(self, env: Any, base: FrontierExplorer, cfg: RoomPriorConfig) -> None:
-        super().__init__(base.camera, base.cfg, tilt_rad=base.tilt_rad)
-        self.planner = base.planner
+        super().__init__(base, cfg.weight_m)
         self.env = env
         self.prior_cfg = cfg
         self._rooms: np.ndarray | None = None
@@ -162,35 +142,8 @@ class RoomPriorExplorer(FrontierExplorer):
             weight = np.where(known[self._rooms], weight, self._marginal)
         return weight
 
-    def frontier_distances(
-        self, frontier: np.ndarray, pose: tuple[float, float, float]
-    ) -> np.ndarray:
-        """(n, n) geodesic metres from the agent to each cell near a frontier cell (the least
-        over its 7x7 neighbourhood: frontier cells often lie within an obstacle's inflation),
-        over cells not within the agent radius of an obstacle; inf elsewhere."""
-        m, cell = self.map, self.map.cell_m
-        fx, fy = np.nonzero(frontier)
-        ax, ay = (int(v) for v in np.floor((np.asarray(pose[:2]) - [m.x0, m.y0]) / cell))
-        pad = 10
-        x0, x1 = max(min(fx.min(), ax) - pad, 0), min(max(fx.max(), ax) + pad + 1, m.n)
-        y0, y1 = max(min(fy.min(), ay) - pad, 0), min(max(fy.max(), ay) + pad + 1, m.n)
-        free = traversable_window(m, (x0, x1, y0, y1), self.planner.agent_radius_m)
-        r = int(math.ceil(self.planner.agent_radius_m / cell))
-        lx, ly = ax - x0, ay - y0
-        free[max(lx - r, 0) : lx + r + 1, max(ly - r, 0) : ly + r + 1] = True  # where it stands
-        agent = np.zeros_like(free)
-        agent[lx, ly] = True
-        field = np.ma.filled(geodesic_field(free, agent, cell), np.inf)
-        out = np.full(frontier.shape, np.inf)
-        out[x0:x1, y0:y1] = ndimage.grey_erosion(field, size=(7, 7))
-        return out
-
-    def goal_cells(self, pose: tuple[float, float, float]) -> np.ndarray:
-        frontier = self.frontier()
-        if not frontier.any():
-            return frontier
-        distance = self.frontier_distances(frontier, pose)
-        return choose_frontier(frontier, distance, self.cell_weights(), self.prior_cfg.weight_m)
+    def frontier_weights(self, frontier: np.ndarray) -> np.ndarray:
+        return self.cell_weights()
 
 
 def frontier_room_prior(
