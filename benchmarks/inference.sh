@@ -24,6 +24,8 @@
 #   benchmarks/inference.sh object-prior   # frontier steered by the goal categories it has
 #                                          # seen (xgx.agents.object_prior, not privileged); on
 #                                          # val at 5 and 7 m (~12 min)
+#   benchmarks/inference.sh stale          # frontier with stale_steps=20 (frontiers near the
+#                                          # agent for 20 steps are dropped); on val (~5 min)
 #   benchmarks/inference.sh check          # the shipped agent's default (its recorded distance)
 #                                          # on 40 val episodes (~20 s)
 #   benchmarks/inference.sh report         # table.json, table.md
@@ -127,6 +129,12 @@ object_prior() {  # the object-prior frontier (xgx.agents.object_prior) on val
     --agent-option handover=frontier delta_m="$CHOSEN"
 }
 
+stale() {  # frontier dropping the frontiers it stays near unresolved (FrontierConfig.stale_steps)
+  # -> $OUT/val_frontier_stale20{.json,_episodes.jsonl.gz}
+  ev val frontier_stale20 --agent frontier --agent-option handover=frontier delta_m="$PRESET" \
+    stale_steps=20
+}
+
 check() {  # the shipped agent with no hand-over option (its recorded distance) on 40 val
   # episodes, to compare with val_s0_delta7 (report: default_check)
   # -> $OUT/val_default_check{.json,_episodes.jsonl.gz}
@@ -141,6 +149,7 @@ case "${1:-}" in
   spl-analysis) spl_analysis ;;
   room-prior) room_prior ;;
   object-prior) object_prior ;;
+  stale) stale ;;
   report) .venv/bin/python benchmarks/inference_report.py "$OUT" ;;  # -> $OUT/table.json, $OUT/table.md
-  *) sed -n 2,29p "$0"; exit 2 ;;
+  *) sed -n 2,31p "$0"; exit 2 ;;
 esac

@@ -48,3 +48,30 @@ def test_frontier_cells_near_the_agent_are_reached() -> None:
     explorer.reached[:] = False  # without the rule, the cells beside the agent are frontier
     fx, fy = np.nonzero(explorer.frontier())
     assert np.hypot(*m.cell_center(fx, fy).T).min() < 0.5
+
+
+def test_stale_frontier_cells_are_dropped() -> None:
+    """`stale_steps`: frontier cells within `stale_radius_m` of the agent for that many steps
+    become reached; farther ones stay; off (0), `act` counts nothing."""
+    from xgx.agents.frontier import FrontierConfig
+
+    cam = PinholeCamera(64, 64, math.radians(79.0), 0.88)
+    explorer = FrontierExplorer(cam, FrontierConfig(stale_steps=3, stale_radius_m=2.0))
+    obs = {"depth": wall_depth(cam, 3.0), "gps": np.zeros(2), "compass": np.zeros(1)}
+    pose = explorer.update_map(obs)
+    m = explorer.map
+    fx, fy = np.nonzero(explorer.frontier())
+    d = np.hypot(*m.cell_center(fx, fy).T)
+    assert (d <= 2.0).any() and (d > 2.0).any()
+    for _ in range(2):
+        explorer.age_frontier(pose)
+    assert explorer.frontier()[fx, fy].all()  # two steps near: still frontier
+    explorer.age_frontier(pose)
+    left = explorer.frontier()[fx, fy]
+    # (cells just beyond 2 m may lose the neighbours `min_frontier_cells` counts)
+    assert not left[d <= 2.0].any() and left[d > 2.0 + 2 * m.cell_m].all()
+    default = FrontierExplorer(cam)
+    default.act(obs)
+    assert not default.near_steps.any()
+    default.reset()
+    assert not default.near_steps.any()

@@ -59,6 +59,11 @@ class FrontierConfig:
     """frontier cells that came this close to the agent are done: the camera cannot see the
     floor there (at 0.88 m with a 79 degree field of view it starts ~1.07 m ahead), so such a
     cell would stay a frontier forever and trap the agent"""
+    stale_steps: int = 0
+    """frontier cells still frontier after this many steps with the agent within
+    `stale_radius_m` are done (0: off, the default): a frontier the camera never resolves (behind
+    furniture, under a table) otherwise keeps the agent shuttling until the episode times out"""
+    stale_radius_m: float = 2.0
 
 
 class FrontierExplorer:
@@ -89,6 +94,7 @@ class FrontierExplorer:
         self.map = LocalMap((0.0, 0.0), self.cfg.map_size_m, self.cfg.cell_m)
         self.free = np.zeros_like(self.map.obstacles)
         self.reached = np.zeros_like(self.map.obstacles)
+        self.near_steps = np.zeros(self.map.obstacles.shape, np.int32)
         self._spin = 0
         self._last_pose: tuple[float, float, float] | None = None
         self._last_action: int | None = None
@@ -97,6 +103,7 @@ class FrontierExplorer:
         self.map = LocalMap((0.0, 0.0), self.cfg.map_size_m, self.cfg.cell_m)
         self.free = np.zeros_like(self.map.obstacles)
         self.reached = np.zeros_like(self.map.obstacles)
+        self.near_steps = np.zeros(self.map.obstacles.shape, np.int32)
         self._spin = 0
         self._last_pose = None
         self._last_action = None
@@ -194,8 +201,20 @@ class FrontierExplorer:
         the nearest); a subclass may choose among them (`xgx.agents.room_prior`)."""
         return self.frontier()
 
+    def age_frontier(self, pose: tuple[float, float, float]) -> None:
+        """Count one more step for the frontier cells within `stale_radius_m` of the agent and
+        mark those at `stale_steps` reached (`FrontierConfig.stale_steps`)."""
+        fx, fy = np.nonzero(self.frontier())
+        xy = self.map.cell_center(fx, fy)
+        near = np.hypot(xy[:, 0] - pose[0], xy[:, 1] - pose[1]) <= self.cfg.stale_radius_m
+        self.near_steps[fx[near], fy[near]] += 1
+        stale = self.near_steps[fx, fy] >= self.cfg.stale_steps
+        self.reached[fx[stale], fy[stale]] = True
+
     def act(self, obs: dict[str, Any]) -> int:
         pose = self.update_map(obs)
+        if self.cfg.stale_steps > 0:
+            self.age_frontier(pose)
         self.map.goal = self.goal_cells(pose)
         result = plan(self.map, pose[:2], pose[2], self.planner)
         if result.action in (None, STOP) or self._spin >= self.cfg.max_spin_steps:
@@ -216,6 +235,7 @@ def frontier_expert(
     handover: HandoverPreset = "frontier",
     goal_erode_px: int | None = None,
     axes_chord_samples: int | None = None,
+    stale_steps: int = 0,
 ) -> CompositeAgent:
     """`--agent frontier`: frontier exploration until the goal is seen within `delta_m`, then
     the exploit module (ground-truth semantics; `exploit_rules` 'default', 'paper' or
@@ -223,13 +243,15 @@ def frontier_expert(
     'frontier' (goal range <= 5 m, as the demonstrations of results/objectnav/il were recorded)
     or 'xgx' (the paper's z-depth <= 2.5 m and the module's default map); `delta_m` replaces its
     distance. `goal_erode_px` and `axes_chord_samples` set the exploit module's
-    (`ExploitConfig`; None: the rules')."""
+    (`ExploitConfig`; None: the rules'). `stale_steps` > 0 drops the frontiers the agent
+    stays near that long without resolving them (`FrontierConfig.stale_steps`)."""
     camera = camera_of(env)
     tilt = tilt_of(env)
     fields = module_fields(goal_erode_px=goal_erode_px, axes_chord_samples=axes_chord_samples)
     switch, exploit = handover_configs(handover, exploit_rules, delta_m, **fields)
     task = task_of(env)
-    explorer = FrontierExplorer(camera, tilt_rad=tilt.initial_rad, task=task)
+    cfg = FrontierConfig(stale_steps=stale_steps)
+    explorer = FrontierExplorer(camera, cfg, tilt_rad=tilt.initial_rad, task=task)
     agent = CompositeAgent(explorer, camera, switch, exploit, tilt=tilt, task=task)
     agent.handover = handover
     agent.handover_distance = {
