@@ -24,8 +24,9 @@
 #   benchmarks/inference.sh object-prior   # frontier steered by the goal categories it has
 #                                          # seen (xgx.agents.object_prior, not privileged); on
 #                                          # val at 5 and 7 m (~12 min)
-#   benchmarks/inference.sh stale          # frontier with stale_steps=20 (frontiers near the
-#                                          # agent for 20 steps are dropped); on val (~5 min)
+#   benchmarks/inference.sh stale          # frontier and the object-prior frontier with
+#                                          # stale_steps=20 (frontiers near the agent for 20
+#                                          # steps are dropped); on val (~10 min)
 #   benchmarks/inference.sh check          # the shipped agent's default (its recorded distance)
 #                                          # on 40 val episodes (~20 s)
 #   benchmarks/inference.sh report         # table.json, table.md
@@ -133,6 +134,9 @@ stale() {  # frontier dropping the frontiers it stays near unresolved (FrontierC
   # -> $OUT/val_frontier_stale20{.json,_episodes.jsonl.gz}
   ev val frontier_stale20 --agent frontier --agent-option handover=frontier delta_m="$PRESET" \
     stale_steps=20
+  # -> $OUT/val_frontier_object_prior_stale20{.json,_episodes.jsonl.gz}
+  ev val frontier_object_prior_stale20 --agent frontier_object_prior \
+    --agent-option handover=frontier delta_m="$PRESET" stale_steps=20
 }
 
 check() {  # the shipped agent with no hand-over option (its recorded distance) on 40 val
@@ -151,5 +155,5 @@ case "${1:-}" in
   object-prior) object_prior ;;
   stale) stale ;;
   report) .venv/bin/python benchmarks/inference_report.py "$OUT" ;;  # -> $OUT/table.json, $OUT/table.md
-  *) sed -n 2,31p "$0"; exit 2 ;;
+  *) sed -n 2,32p "$0"; exit 2 ;;
 esac

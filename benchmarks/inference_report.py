@@ -55,6 +55,7 @@ ROWS = {
     "frontier_object_prior_delta7": "the same, hand-over at 7 m",
     "frontier_stale20": "frontier dropping the frontiers it stays within 2 m of for 20 steps "
     "unresolved (stale_steps=20), hand-over at 5 m",
+    "frontier_object_prior_stale20": "the object-prior frontier with stale_steps=20, 5 m",
 }
 PAIRS = {
     **{f"{name}_minus_s0": ("s0", name) for name in ROWS if name.startswith("s0_")},
@@ -78,6 +79,7 @@ PAIRS = {
             "frontier_prior_nearest",
             "frontier_object_prior",
             "frontier_stale20",
+            "frontier_object_prior_stale20",
         )
     },
     "frontier_object_prior_delta7_minus_frontier_delta7": (

@@ -124,8 +124,9 @@ def test_agent_runs_an_episode(small_dataset: str) -> None:
 
     env = ObjectNavEnv(dataset_path=small_dataset, camera="32x32", max_steps=60)
     env.reset(seed=0)
-    agent = make_agent("frontier_object_prior", env, radius_m="2.0")
+    agent = make_agent("frontier_object_prior", env, radius_m="2.0", stale_steps="20")
     assert agent.explorer.prior_cfg.radius_m == 2.0
+    assert agent.explorer.cfg.stale_steps == 20  # the frontier explorer's, passed on
     record = run_episode(env, agent, 0)
     assert record["num_steps"] > 0 and record["path_length"] > 0.5
     assert agent.explorer.goal == C[record["object_category"]]

@@ -137,10 +137,11 @@ def frontier_object_prior(
     weight_m: float = 6.0,
     delta_m: float | None = None,
     handover: HandoverPreset = "frontier",
+    stale_steps: int = 0,
 ) -> CompositeAgent:
-    """`--agent frontier_object_prior`: `--agent frontier` (its hand-over and exploit module)
-    with the object-prior explorer; see the module docstring."""
-    agent = frontier_expert(env, delta_m=delta_m, handover=handover)
+    """`--agent frontier_object_prior`: `--agent frontier` (its hand-over, exploit module and
+    `stale_steps`) with the object-prior explorer; see the module docstring."""
+    agent = frontier_expert(env, delta_m=delta_m, handover=handover, stale_steps=stale_steps)
     base = agent.explorer
     assert isinstance(base, FrontierExplorer)
     agent.explorer = ObjectPriorExplorer(base, ObjectPriorConfig(radius_m, weight_m))
