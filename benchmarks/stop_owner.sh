@@ -239,12 +239,7 @@ scale() {  # name minutes: one piece of at most `minutes`; the committed checkpo
   cp "runs/train/scale_$1/latest.pt" "$OUT/scale/$1/latest.pt"
   cp "runs/train/scale_$1/curve.csv" "$OUT/scale/$1/curve.csv"
   # one line per piece: how many sessions, frames and hours the row took
-  .venv/bin/python -c 'import json, subprocess, sys, time
-s = json.load(open(sys.argv[1]))
-line = {"date": time.strftime("%Y-%m-%dT%H:%M:%S"), "frames": s["frames"], "finished": s["finished"],
-        "piece_seconds": round(s["invocation_seconds"], 1), "run_seconds": round(s["seconds"], 1),
-        "commit": subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True).stdout.strip()}
-open(sys.argv[2], "a").write(json.dumps(line) + "\n")' "$OUT/scale/$1/train.json" "$OUT/scale/$1/sessions.jsonl"
+  .venv/bin/python benchmarks/log_piece.py "$OUT/scale/$1/train.json" "$OUT/scale/$1/sessions.jsonl"
 }
 
 finished() {  # name: the scaled run's committed summary says it is done

@@ -1,4 +1,5 @@
-"""Demonstrations: what is recorded is what is loaded; chunks resume; a mismatched folder fails."""
+"""Demonstrations: what is recorded is what is loaded; chunks resume; a mismatched folder fails;
+several folders load as one set, and a split loads in one pass as the subsets of the whole."""
 
 from __future__ import annotations
 
@@ -9,7 +10,17 @@ import numpy as np
 import pytest
 
 from xgx.envs.objectnav.env import ObjectNavEnv
-from xgx.train.demos import DemosConfig, check_meta, chunk_path, load_demos, meta_of, record
+from xgx.train.demos import (
+    Demos,
+    DemosConfig,
+    check_meta,
+    chunk_path,
+    count_demos,
+    load_demo_groups,
+    load_demos,
+    meta_of,
+    record,
+)
 
 
 def config(small_dataset: str, out: Path, **kw: object) -> DemosConfig:
@@ -103,3 +114,51 @@ def test_a_recording_can_be_extended(small_dataset: str, tmp_path: Path) -> None
     record(config(small_dataset, out, episodes=2))
     summary = record(config(small_dataset, out, episodes=4))
     assert summary["episodes"] == 4 and json.loads((out / "meta.json").read_text())["episodes"] == 4
+
+
+def assert_same_demos(a: Demos, b: Demos) -> None:
+    for key in ("rgb", "depth", "gps", "compass", "objectgoal", "action", "teacher"):
+        np.testing.assert_array_equal(getattr(a, key), getattr(b, key), err_msg=key)
+    for key in ("episode_start", "episode_len", "episode_index"):
+        np.testing.assert_array_equal(getattr(a, key), getattr(b, key), err_msg=key)
+
+
+def test_folders_load_one_after_the_other_and_groups_are_subsets(
+    small_dataset: str, tmp_path: Path
+) -> None:
+    a, b = tmp_path / "a", tmp_path / "b"
+    record(config(small_dataset, a, episodes=4))
+    record(config(small_dataset, b, episodes=3))
+    both = load_demos([a, b], image_hw=(16, 16), success_only=False)
+    alone = [load_demos(f, image_hw=(16, 16), success_only=False) for f in (a, b)]
+    assert list(both.episode_index) == [0, 1, 2, 3, 0, 1, 2]
+    assert both.num_steps == alone[0].num_steps + alone[1].num_steps
+    np.testing.assert_array_equal(both.action, np.concatenate([d.action for d in alone]))
+    assert count_demos([a, b], success_only=False) == 7
+    assert count_demos([a, b], success_only=False, max_episodes=5) == 5
+    assert list(load_demos([a, b], success_only=False, max_episodes=5).episode_index) == [
+        0,
+        1,
+        2,
+        3,
+        0,
+    ]
+    # a train / held-out split read in one pass is the whole set's subsets, a group may be empty
+    groups = [np.array([0, 2, 3, 6]), np.array([1, 4, 5]), np.zeros(0, dtype=np.int64)]
+    parts = load_demo_groups([a, b], groups, (16, 16), success_only=False)
+    for part, group in zip(parts, groups, strict=True):
+        assert_same_demos(part, both.subset(group))
+    assert parts[2].num_episodes == 0 and parts[2].rgb.shape[1:] == (16, 16, 3)
+    with pytest.raises(IndexError, match="outside"):
+        load_demo_groups([a, b], [np.array([7])], success_only=False)
+
+
+def test_folders_of_another_camera_are_not_mixed(small_dataset: str, tmp_path: Path) -> None:
+    a, b = tmp_path / "a", tmp_path / "b"
+    record(config(small_dataset, a, episodes=2))
+    b.mkdir()
+    meta = json.loads((a / "meta.json").read_text())
+    (b / "meta.json").write_text(json.dumps({**meta, "camera": "64x64"}))
+    chunk_path(b, 0).write_bytes(chunk_path(a, 0).read_bytes())
+    with pytest.raises(ValueError, match="camera '64x64' differs"):
+        load_demos([a, b])

@@ -82,6 +82,18 @@ def test_resume_continues_the_same_run(demos_dir: str, tmp_path: Path) -> None:
     )
 
 
+def test_extra_folders_add_their_episodes_and_are_fixed_on_resume(
+    demos_dir: str, tmp_path: Path
+) -> None:
+    from xgx.utils.checkpoint import CheckpointError
+
+    run = tmp_path / "run"
+    summary = train(tiny(demos_dir, run, epochs=1.0, extra_demos=[demos_dir]))
+    assert summary["train_episodes"] == 10 and summary["demo_folders"] == [demos_dir] * 2
+    with pytest.raises(CheckpointError, match="changed extra_demos"):
+        train(tiny(demos_dir, run, epochs=2.0, resume="latest"))
+
+
 def test_run_folder_rules_overwrite_resume_refusals(demos_dir: str, tmp_path: Path) -> None:
     from xgx.utils.checkpoint import CheckpointError
     from xgx.utils.runs import RunDirError

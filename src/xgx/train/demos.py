@@ -21,9 +21,11 @@ chunks written so far. Each chunk (numpy, compressed):
 | `episode_index`, `episode_len`, `objectgoal` | int32 (E,) | per episode, in order |
 | `success`, `spl` | float32 (E,) | the expert's result |
 
-`load_demos` concatenates episodes (by default the successful ones only), optionally resizing the
-images to the policy's resolution (area averaging, as the policy's encoder does) so that large
-demonstration sets fit in memory.
+`load_demos` concatenates episodes (by default the successful ones only) of one folder or of
+several (same camera and embodiment, one after the other), optionally resizing the images to the
+policy's resolution (area averaging, as the policy's encoder does) so that large demonstration
+sets fit in memory; `load_demo_groups` reads a train / held-out split in one pass, without a
+second copy of the whole set.
 """
 
 from __future__ import annotations
@@ -34,6 +36,7 @@ import multiprocessing as mp
 import os
 import sys
 import time
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -474,69 +477,164 @@ def area_resize(images: np.ndarray, hw: tuple[int, int]) -> np.ndarray:
     return images.reshape(s, h, fh, w, fw, c).astype(np.float32).mean(axis=(2, 4))
 
 
+DemoFolders = str | os.PathLike[str] | Sequence[str | os.PathLike[str]]
+"""One demonstration folder, or several read one after the other."""
+
+
+def _folders(paths: DemoFolders) -> list[Path]:
+    folders = [Path(paths)] if isinstance(paths, str | os.PathLike) else [Path(p) for p in paths]
+    if not folders:
+        raise ValueError("no demonstration folder given")
+    return folders
+
+
+def _chunk_files(paths: DemoFolders) -> list[Path]:
+    """Every folder's chunks, folder after folder, each in chunk order; the folders must share a
+    camera and an embodiment (their images and motion are mixed in one training set)."""
+    folders = _folders(paths)
+    metas = [_meta(f) for f in folders]
+    for f, m in zip(folders[1:], metas[1:], strict=True):
+        for key in ("camera", "embodiment"):
+            if m.get(key) != metas[0].get(key):
+                raise ValueError(
+                    f"{f}: {key} {m.get(key)!r} differs from {folders[0]}'s "
+                    f"{metas[0].get(key)!r}: demonstration folders trained on together must agree"
+                )
+    files = []
+    for f in folders:
+        found = sorted(f.glob("chunk_*[0-9].npz"))
+        if not found:
+            raise FileNotFoundError(f"no demonstration chunks in {f}")
+        files += found
+    return files
+
+
+def _meta(folder: Path) -> dict[str, Any]:
+    path = folder / "meta.json"
+    return json.loads(path.read_text()) if path.exists() else {}
+
+
+def _kept(z: Any, success_only: bool, room: int | None) -> np.ndarray:
+    """bool (E,): the chunk's episodes that are loaded, given `room` episodes still allowed."""
+    keep = z["success"] > 0.5 if success_only else np.ones(len(z["episode_len"]), dtype=bool)
+    if room is not None:
+        keep &= np.cumsum(keep) <= room
+    return keep
+
+
+def count_demos(
+    paths: DemoFolders, success_only: bool = True, max_episodes: int | None = None
+) -> int:
+    """How many episodes `load_demos` returns (reads only the chunks' per-episode arrays)."""
+    kept = 0
+    for file in _chunk_files(paths):
+        with np.load(file) as z:
+            room = None if max_episodes is None else max_episodes - kept
+            kept += int(_kept(z, success_only, room).sum())
+        if max_episodes is not None and kept >= max_episodes:
+            break
+    return kept
+
+
 def load_demos(
-    path: str | os.PathLike[str],
+    paths: DemoFolders,
     image_hw: tuple[int, int] | None = None,
     success_only: bool = True,
     max_episodes: int | None = None,
 ) -> Demos:
-    """Episodes of a demonstration folder (chunk order), images resized to `image_hw`."""
-    out = Path(path)
-    files = sorted(out.glob("chunk_*[0-9].npz"))
-    if not files:
-        raise FileNotFoundError(f"no demonstration chunks in {out}")
-    parts: dict[str, list[np.ndarray]] = {
-        k: [] for k in ("rgb", "depth", "gps", "compass", "goal", "action", "len", "index")
-    }
-    teacher: list[np.ndarray] | None = []  # None once a chunk without teacher flags is read
+    """Episodes of a demonstration folder (chunk order), or of several folders one after the
+    other, images resized to `image_hw`."""
+    return load_demo_groups(paths, [None], image_hw, success_only, max_episodes)[0]
+
+
+def load_demo_groups(
+    paths: DemoFolders,
+    groups: Sequence[np.ndarray | None],
+    image_hw: tuple[int, int] | None = None,
+    success_only: bool = True,
+    max_episodes: int | None = None,
+) -> list[Demos]:
+    """`load_demos(...).subset(group)` for each group of sorted episode positions (None: every
+    episode), in one pass over the chunks and without holding the whole set besides the groups
+    (a train / held-out split of a large set fits in memory once, not twice)."""
+    parts = [_Parts() for _ in groups]
     kept = 0
-    for file in files:
+    for file in _chunk_files(paths):
         with np.load(file) as z:
-            lens = z["episode_len"].astype(np.int64)
-            starts = np.concatenate([[0], np.cumsum(lens)[:-1]])
-            keep = z["success"] > 0.5 if success_only else np.ones(len(lens), dtype=bool)
-            if max_episodes is not None:
-                room = max_episodes - kept
-                keep &= np.cumsum(keep) <= room
-            if not keep.any():
-                continue
-            steps = np.concatenate(
-                [np.arange(s, s + n) for s, n, k in zip(starts, lens, keep, strict=True) if k]
-            )
-            rgb, depth = z["rgb"][steps], z["depth_mm"][steps]
-            if image_hw is not None:
-                rgb = np.round(area_resize(rgb, image_hw)).astype(np.uint8)
-                depth_m = area_resize(depth[..., None].astype(np.float32) / 1000.0, image_hw)
-            else:
-                depth_m = depth[..., None].astype(np.float32) / 1000.0
-            parts["rgb"].append(rgb)
-            parts["depth"].append(depth_m.astype(np.float16))
-            parts["gps"].append(z["gps"][steps])
-            parts["compass"].append(z["compass"][steps])
-            parts["goal"].append(np.repeat(z["objectgoal"][keep], lens[keep]))
-            parts["action"].append(z["action"][steps])
-            if teacher is not None:
-                teacher = teacher + [z["teacher"][steps]] if "teacher" in z.files else None
-            parts["len"].append(lens[keep])
-            parts["index"].append(z["episode_index"][keep].astype(np.int64))
-            kept += int(keep.sum())
+            keep = _kept(z, success_only, None if max_episodes is None else max_episodes - kept)
+            positions = kept + np.arange(int(keep.sum()))
+            kept += len(positions)
+            for part, group in zip(parts, groups, strict=True):
+                mine = keep.copy()
+                if group is not None:
+                    mine[keep] = np.isin(positions, group)
+                if mine.any():
+                    part.add(z, mine, image_hw)
         if max_episodes is not None and kept >= max_episodes:
             break
-    if not parts["len"]:
-        raise ValueError(f"{out}: no episodes left (success_only={success_only})")
-    lens = np.concatenate(parts["len"])
-    return Demos(
-        rgb=np.concatenate(parts["rgb"]),
-        depth=np.concatenate(parts["depth"]),
-        gps=np.concatenate(parts["gps"]).astype(np.float32),
-        compass=np.concatenate(parts["compass"]).astype(np.float32)[:, None],
-        objectgoal=np.concatenate(parts["goal"]).astype(np.int64)[:, None],
-        action=np.concatenate(parts["action"]).astype(np.int64),
-        episode_start=(np.cumsum(lens) - lens).astype(np.int64),
-        episode_len=lens,
-        episode_index=np.concatenate(parts["index"]),
-        teacher=None if teacher is None else np.concatenate(teacher).astype(bool),
-    )
+    for group in groups:
+        if group is not None and len(group) and (group.min() < 0 or group.max() >= kept):
+            raise IndexError(f"episode positions outside 0..{kept - 1}")
+    full = [part.demos() for part in parts if part.lens]
+    if not full:
+        where = ", ".join(str(f) for f in _folders(paths))
+        raise ValueError(f"{where}: no episodes left (success_only={success_only})")
+    empty = full[0].subset(np.zeros(0, dtype=np.int64))  # a group of 0 episodes
+    return [part.demos() if part.lens else empty for part in parts]
+
+
+@dataclass
+class _Parts:
+    """The arrays of one group of episodes, chunk by chunk."""
+
+    rgb: list[np.ndarray] = field(default_factory=list)
+    depth: list[np.ndarray] = field(default_factory=list)
+    gps: list[np.ndarray] = field(default_factory=list)
+    compass: list[np.ndarray] = field(default_factory=list)
+    goal: list[np.ndarray] = field(default_factory=list)
+    action: list[np.ndarray] = field(default_factory=list)
+    lens: list[np.ndarray] = field(default_factory=list)
+    index: list[np.ndarray] = field(default_factory=list)
+    teacher: list[np.ndarray] | None = field(default_factory=list)
+    """None once a chunk without teacher flags is read"""
+
+    def add(self, z: Any, keep: np.ndarray, image_hw: tuple[int, int] | None) -> None:
+        lens = z["episode_len"].astype(np.int64)
+        starts = np.concatenate([[0], np.cumsum(lens)[:-1]])
+        steps = np.concatenate(
+            [np.arange(s, s + n) for s, n, k in zip(starts, lens, keep, strict=True) if k]
+        )
+        rgb, depth = z["rgb"][steps], z["depth_mm"][steps]
+        if image_hw is not None:
+            rgb = np.round(area_resize(rgb, image_hw)).astype(np.uint8)
+            depth_m = area_resize(depth[..., None].astype(np.float32) / 1000.0, image_hw)
+        else:
+            depth_m = depth[..., None].astype(np.float32) / 1000.0
+        self.rgb.append(rgb)
+        self.depth.append(depth_m.astype(np.float16))
+        self.gps.append(z["gps"][steps])
+        self.compass.append(z["compass"][steps])
+        self.goal.append(np.repeat(z["objectgoal"][keep], lens[keep]))
+        self.action.append(z["action"][steps])
+        if self.teacher is not None:
+            self.teacher = self.teacher + [z["teacher"][steps]] if "teacher" in z.files else None
+        self.lens.append(lens[keep])
+        self.index.append(z["episode_index"][keep].astype(np.int64))
+
+    def demos(self) -> Demos:
+        lens = np.concatenate(self.lens)
+        return Demos(
+            rgb=np.concatenate(self.rgb),
+            depth=np.concatenate(self.depth),
+            gps=np.concatenate(self.gps).astype(np.float32),
+            compass=np.concatenate(self.compass).astype(np.float32)[:, None],
+            objectgoal=np.concatenate(self.goal).astype(np.int64)[:, None],
+            action=np.concatenate(self.action).astype(np.int64),
+            episode_start=(np.cumsum(lens) - lens).astype(np.int64),
+            episode_len=lens,
+            episode_index=np.concatenate(self.index),
+            teacher=None if self.teacher is None else np.concatenate(self.teacher).astype(bool),
+        )
 
 
 def main(argv: list[str]) -> int:

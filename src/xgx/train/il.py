@@ -40,7 +40,7 @@ from xgx.algo.imitation import (
 from xgx.policy.actor_critic import RecurrentActorCritic
 from xgx.policy.objectnav_net import PolicyConfig, build_objectnav_policy
 from xgx.policy.stop import bc_step_mask, explorer_may_stop, forbidden_actions
-from xgx.train.demos import Demos, demos_embodiment, load_demos
+from xgx.train.demos import Demos, count_demos, demos_embodiment, load_demo_groups
 from xgx.train.il_config import (
     CHECKPOINT_KIND,
     FIXED_ON_RESUME,
@@ -228,10 +228,12 @@ def _train(cfg: ILConfig, run: RunDir, stop: StopFlag, device: torch.device) -> 
     run.write_config(asdict(cfg))
 
     t_load = time.perf_counter()
-    all_demos = load_demos(cfg.demos, pcfg.image_hw, cfg.success_only, cfg.max_episodes)
-    train_idx, val_idx = split_episodes(all_demos.num_episodes, cfg.val_fraction, cfg.seed)
-    demos, val = all_demos.subset(train_idx), all_demos.subset(val_idx)
-    del all_demos
+    folders = [cfg.demos, *cfg.extra_demos]
+    n = count_demos(folders, cfg.success_only, cfg.max_episodes)
+    train_idx, val_idx = split_episodes(n, cfg.val_fraction, cfg.seed)
+    demos, val = load_demo_groups(
+        folders, [train_idx, val_idx], pcfg.image_hw, cfg.success_only, cfg.max_episodes
+    )
     load_seconds = time.perf_counter() - t_load
     coef = cfg.inflection_coef or inflection_coef(demos.action, episode_start_flags(demos))
     weights = inflection_weights(demos.action, episode_start_flags(demos), coef)
@@ -243,6 +245,7 @@ def _train(cfg: ILConfig, run: RunDir, stop: StopFlag, device: torch.device) -> 
     val_weights = np.where(val_target, val_weights, 0.0).astype(np.float32)
     prev = previous_actions(demos)
     info = {
+        "demo_folders": folders,
         "train_episodes": demos.num_episodes,
         "train_steps": demos.num_steps,
         "val_episodes": val.num_episodes,
@@ -439,7 +442,8 @@ def plot_curve(curve: list[dict[str, float]], path: Path, cfg: ILConfig) -> None
         ax.grid(alpha=0.3)
         if ax.get_legend_handles_labels()[0]:
             ax.legend(fontsize=8)
-    fig.suptitle(f"behaviour cloning, {cfg.preset} preset, demos {Path(cfg.demos).name}")
+    names = " + ".join(Path(d).name for d in [cfg.demos, *cfg.extra_demos])
+    fig.suptitle(f"behaviour cloning, {cfg.preset} preset, demos {names}")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

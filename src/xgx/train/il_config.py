@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Literal
 
 from xgx.policy.objectnav_net import PRESETS, PolicyConfig
@@ -15,6 +15,7 @@ REQUIRED_KEYS = frozenset({"kind", "model", "optimizer", "state", "il_config"})
 # what a resumed run may not change: the data and its split, the batch layout the saved position
 # refers to, the architecture (compared through the policy config) and the random streams
 FIXED_ON_RESUME = (
+    "extra_demos",
     "preset",
     "stop_owner",
     "exploit_steps",
@@ -33,6 +34,9 @@ class ILConfig:
 
     demos: str = "runs/demos/frontier_train"
     """demonstration folder written by `xgx demos`"""
+    extra_demos: list[str] = field(default_factory=list)
+    """more demonstration folders (the same camera and embodiment), their episodes appended after
+    `demos`'s before the hold-out is drawn"""
     preset: Literal["cpu", "paper"] = "cpu"
     """policy preset: cpu or paper"""
     run_dir: str = "runs/il/cpu"
