@@ -125,3 +125,7 @@ archived:
     produced_by: written by hand
     commit: a155bed
     why: the analysis of the shipped agent's inference choices beside it (benchmarks/inference.sh)
+  - path: results/objectnav/prior_teacher/README.md
+    produced_by: written by hand
+    commit: 6c86ca4
+    why: the analysis of issue 21's teacher route beside it (benchmarks/prior_teacher.sh)
