@@ -90,32 +90,37 @@ declare -A SCALE=(
   [ppo_explorer_s1]="ppo explorer executed 1"
 )
 # -> $OUT/scale/xgx_exploit_behaviour_s0/{train.json,latest.pt,curve.csv,sessions.jsonl}
+# -> $OUT/scale/more_xgx_exploit_behaviour_s0/{train.json,latest.pt,curve.csv,sessions.jsonl}
 
 finished() {  # name
   grep -q '"finished": true' "$OUT/scale/$1/train.json" 2>/dev/null
 }
 
-scale() {  # name minutes: one piece of at most `minutes`; the committed checkpoint is replaced
+scale() {  # name minutes: one piece of at most `minutes`; the committed checkpoint is replaced.
+  # NAME is a key of SCALE (from il's start), or more_KEY (from il-more's)
   if finished "$1"; then echo "scale $1: finished" >&2; return 0; fi
-  read -r mode owner logprob seed <<<"${SCALE[$1]}"
-  local run=runs/train/prior_$1 resume=(--resume)
+  read -r mode owner logprob seed <<<"${SCALE[${1#more_}]}"
+  local run=runs/train/prior_$1 resume=(--resume) start=$OUT/il_explorer.pt
+  if [ "${1#more_}" != "$1" ]; then start=$OUT/il_more_explorer.pt; fi
   mkdir -p "$OUT/scale/$1" "$run"
   if [ ! -f "$run/latest.pt" ] && [ -f "$OUT/scale/$1/latest.pt" ]; then
     resume=(--resume "$OUT/scale/$1/latest.pt")  # a fresh machine: the committed checkpoint
   fi
   OMP_NUM_THREADS=1 .venv/bin/torchrun --nproc_per_node=2 --master_port=29534 -m xgx.cli train \
     --config configs/scale_prior_teacher.yaml --mode "$mode" --stop-owner "$owner" \
-    --convert-stop --ppo.teacher-logprob "$logprob" --seed "$seed" \
-    --run-dir "$run" --max-minutes "$2" --no-progress "${resume[@]}" >"$run/train.json"
+    --il-checkpoint "$start" --convert-stop --ppo.teacher-logprob "$logprob" \
+    --seed "$seed" --run-dir "$run" --max-minutes "$2" --no-progress "${resume[@]}" >"$run/train.json"
   cp "$run/train.json" "$run/latest.pt" "$run/curve.csv" "$OUT/scale/$1/"
   .venv/bin/python benchmarks/log_piece.py "$OUT/scale/$1/train.json" "$OUT/scale/$1/sessions.jsonl"
 }
 
 eval_scale() {  # name split: with the exploit module (its defaults); a PPO run also without
   # -> $OUT/eval_scale_xgx_exploit_behaviour_s0.json, $OUT/eval_scale_xgx_exploit_behaviour_s0_episodes.jsonl.gz
+  # -> $OUT/eval_scale_more_xgx_exploit_behaviour_s0.json, $OUT/eval_scale_more_xgx_exploit_behaviour_s0_episodes.jsonl.gz
   finished "$1" || { echo "eval-scale $1: not finished" >&2; return 1; }
   eval400 "$2" "scale_$1" "$OUT/scale/$1/latest.pt" exploit=true exploit_rules=clear_line
-  if [ "${1%%_*}" = ppo ]; then
+  local base=${1#more_}
+  if [ "${base%%_*}" = ppo ]; then
     eval400 "$2" "scale_${1}_noexploit" "$OUT/scale/$1/latest.pt" exploit=false
   fi
 }

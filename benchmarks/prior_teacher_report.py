@@ -47,6 +47,11 @@ ROWS = {  # name: (stem relative to its folder, inference reference?, what)
     "c_frontier_s0": ("val_s0", True, "(c) seed 0 from that start, 1.536M frames (stop_owner/)"),
     "c_frontier_s1": ("val_s1", True, "(c) seed 1 from that start, 1.536M frames (stop_owner/)"),
     "il_prior": ("eval_il_explorer_as_exploit", False, "IL start cloned from the new teacher"),
+    "il_prior_more": (
+        "eval_il_more_explorer_as_exploit",
+        False,
+        "IL start cloned from the new teacher on 2.5x the demonstrations",
+    ),
     "c_prior_s0": (
         "eval_scale_xgx_exploit_behaviour_s0",
         False,
@@ -57,6 +62,9 @@ PAIRS = {  # name: (a, b): b - a
     "il_prior_minus_il_frontier": ("il_frontier", "il_prior"),
     "il_prior_minus_teacher": ("teacher", "il_prior"),
     "il_prior_minus_frontier": ("frontier", "il_prior"),
+    "il_prior_more_minus_il_prior": ("il_prior", "il_prior_more"),
+    "il_prior_more_minus_teacher": ("teacher", "il_prior_more"),
+    "il_prior_more_minus_frontier": ("frontier", "il_prior_more"),
     "c_prior_s0_minus_il_prior": ("il_prior", "c_prior_s0"),
     "c_prior_s0_minus_c_frontier_s0": ("c_frontier_s0", "c_prior_s0"),
     "c_prior_s0_minus_teacher": ("teacher", "c_prior_s0"),
